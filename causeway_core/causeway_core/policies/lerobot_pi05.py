@@ -198,6 +198,18 @@ class PI05FrozenPolicy(FrozenPolicy):
         )
         return DecodeContext(batch=batch, noise=noise, prefix=(prefix_pad_masks, past_key_values))
 
+    is_flow_matching = True
+
+    def velocity(self, ctx: DecodeContext, x_t: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
+        """Flow-matching velocity v(x_t, t | prefix) of one denoising step (padded action dim)."""
+        prefix_pad_masks, past_key_values = ctx.prefix
+        return self.model.denoise_step(
+            prefix_pad_masks=prefix_pad_masks, past_key_values=past_key_values, x_t=x_t, timestep=timestep
+        )
+
+    def crop_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        return actions[:, :, : self.policy.config.output_features["action"].shape[0]]
+
     def decode_from(self, ctx: DecodeContext) -> torch.Tensor:
         from lerobot.policies.common.flow_matching import euler_integrate
 
