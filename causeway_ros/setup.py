@@ -1,0 +1,26 @@
+"""ament_python package causeway_ros; executables are what `ros2 run causeway_ros <exe>` starts."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "causeway_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
+    ],
+    zip_safe=True,
+    description="Causeway ROS 2 nodes for the UFACTORY xArm 6.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "status_monitor = causeway_ros.status_monitor:main",
+        ],
+    },
+)

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Create .venv with Python 3.12 and install the lock. Called by `make setup` only when the lock,
+# .python-version or this script changed (Make stamps), so a second `make test` installs nothing.
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$root"
+want="$(cat .python-version)"          # 3.12.1
+want_mm="${want%.*}"                   # 3.12
+
+find_python() {
+  local c
+  for c in "${PYTHON:-}" "$HOME/.pyenv/versions/$want/bin/python3" "$(command -v python$want_mm || true)" "$(command -v python3 || true)"; do
+    [ -n "$c" ] && [ -x "$c" ] || continue
+    if "$c" -c "import sys; sys.exit(0 if sys.version.startswith('$want_mm.') else 1)" 2>/dev/null; then
+      echo "$c"; return 0
+    fi
+  done
+  return 1
+}
+
+if [ -x .venv/bin/python ] && ! .venv/bin/python -c "import sys; sys.exit(0 if sys.version.startswith('$want_mm.') else 1)"; then
+  echo "bootstrap: .venv is not Python $want_mm; recreating"; rm -rf .venv
+fi
+if [ ! -x .venv/bin/python ]; then
+  py="$(find_python)" || { echo "bootstrap: need Python $want_mm (pyenv install $want, or apt install python$want_mm-venv)" >&2; exit 1; }
+  echo "bootstrap: creating .venv with $py"
+  "$py" -m venv .venv
+fi
+export PIP_DISABLE_PIP_VERSION_CHECK=1
+t0=$(date +%s)
+log="$(mktemp)"
+pip_q() {  # pip, quiet; on failure show its log (the machine's pip config adds noisy warnings)
+  if ! .venv/bin/python -m pip "$@" >"$log" 2>&1; then
+    grep -v "is ignored" "$log" | tail -n 40 >&2; echo "bootstrap: pip $* failed" >&2; exit 1
+  fi
+}
+pip_q install -r requirements/lock.txt
+pip_q check
+pip_q install --no-deps --no-build-isolation -e causeway_core
+rm -f "$log"
+.venv/bin/python scripts/fix_ros_wheel_cmake.py
+# Everything imports? Fail here, not in the middle of the test suite.
+.venv/bin/python -c "import torch, lerobot, mujoco, pinocchio, rclpy, mcap, rosbags, rerun, xarm, ray, yaml, hypothesis, causeway_core"
+echo "bootstrap: venv ready in $(( $(date +%s) - t0 )) s"
