@@ -166,6 +166,8 @@ class PI05FrozenPolicy(FrozenPolicy):
         bsz = sizes.pop()
         state = None
         if TOKENS_KEY not in obs:
+            if self.tokenizer is None:
+                raise ValueError(f"observation has no {TOKENS_KEY!r} and the adapter has no tokenizer")
             state_feature = cfg.input_features.get("observation.state")
             state = require_tensor(obs, "observation.state", tuple(state_feature.shape) if state_feature else None)
         batch[TOKENS_KEY], batch[MASK_KEY] = self._tokens(obs, instruction, bsz, state)

@@ -103,7 +103,7 @@ class WriteEngine:
                 )
             units[channel] = g / norm
             norms[channel] = norm
-        values = {c: float(objectives[i]) for i, c in enumerate(channels)}
+        values = {c: float(objectives[i].detach()) for i, c in enumerate(channels)}
         return units, values, norms, actions.detach(), list(injection.calls)
 
     def step(
