@@ -35,6 +35,7 @@ __all__ = [
     "roll_offset",
     "so3_exp",
     "so3_log",
+    "so3_log_batch",
     "split_orientation_error",
     "unit",
     "vee",
@@ -150,6 +151,31 @@ def so3_log(R) -> np.ndarray:
             n = -n
         return theta * n
     return (theta / sin_theta) * v
+
+
+def so3_log_batch(Rs) -> np.ndarray:
+    """:func:`so3_log` of a stack of rotations ``Rs`` [M, 3, 3] -> [M, 3] (same formulas).
+
+    Vectorised over the general and small-angle regimes; the few near-π entries go through the
+    scalar :func:`so3_log`. Inputs are assumed to be rotations (not re-checked per entry).
+    """
+    Rs = np.asarray(Rs, dtype=float)
+    if Rs.ndim != 3 or Rs.shape[1:] != (3, 3):
+        raise ValueError(f"Rs must have shape [M, 3, 3], got {Rs.shape}")
+    if not np.all(np.isfinite(Rs)):
+        raise ValueError("Rs must be finite")
+    v = 0.5 * np.stack(
+        [Rs[:, 2, 1] - Rs[:, 1, 2], Rs[:, 0, 2] - Rs[:, 2, 0], Rs[:, 1, 0] - Rs[:, 0, 1]], axis=1
+    )
+    sin_theta = np.linalg.norm(v, axis=1)
+    cos_theta = 0.5 * (np.trace(Rs, axis1=1, axis2=2) - 1.0)
+    theta = np.arctan2(sin_theta, cos_theta)
+    small = theta < _SMALL_ANGLE
+    scale = np.where(small, 1.0 + theta * theta / 6.0, theta / np.where(small, 1.0, sin_theta + 1e-300))
+    out = v * scale[:, None]
+    for i in np.flatnonzero(theta > math.pi - _NEAR_PI):
+        out[i] = so3_log(Rs[i])
+    return out
 
 
 def project_to_so3(M) -> np.ndarray:
