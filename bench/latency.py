@@ -1,0 +1,195 @@
+"""Per-chunk latency and peak memory: bare decode vs Causeway write (paper Sec. V-A "Inference cost").
+
+``causeway bench latency --policy pi05`` → ``main(["--policy", "pi05", ...])``.
+
+pi05 (default, GPU): LeRobot's PI05Policy with the real architecture (gemma_2b VLM + gemma_300m
+expert + SigLIP, random weights), bf16, two 224² cameras, 200 language tokens (LeRobot pads to
+tokenizer_max_length), K = 10, chunk 50, write at expert layer 15, all four channels' directions
+from one graph-kept decode, δ_t composed from position+approach+roll (Eq. 16 keeps the gripper
+channel for release), final decode from the shifted representation.
+
+Bare = LeRobot's own ``predict_action_chunk`` (the unmodified policy). Causeway = prefix once
+(no grad) + gradient pass + batched VJPs + final decode reusing the prefix KV cache. Both eager,
+same attention implementation (LeRobot forces "eager"). Medians over ``--chunks`` after
+``--warmup``; peak memory per side from ``torch.cuda.max_memory_allocated`` after a reset.
+
+``--size tiny`` builds the tiny real-class configs (CPU mode); ``--policy act`` the tiny ACT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+import torch
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+DIRECTIONS = {
+    "position": np.array([0.6, -0.8, 0.0]),
+    "approach": np.array([0.0, 0.0, 1.0]),
+    "roll": np.array([1.0, 0.0, 0.0]),
+}
+RETURN_GAINS = {"position": 1.0, "approach": 0.5, "roll": 0.25}
+ALL_CHANNELS = ("position", "approach", "roll", "gripper")
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def build_pi05(size: str, device: str, dtype: str, layer: int):
+    from causeway_core.policies.lerobot_pi05 import PI05FrozenPolicy
+    from causeway_core.policies.tiny import TinyPI05Spec, build_tiny_pi05
+
+    if size == "tiny":
+        spec = TinyPI05Spec(chunk_size=50, num_steps=10, tokenizer_max_length=48)
+        policy = build_tiny_pi05(spec, dtype=dtype, device=device)
+        layer = min(layer, spec.depth - 1)
+        cams, res, n_tok = spec.cameras, spec.image_size, spec.tokenizer_max_length
+    else:
+        from lerobot.configs import FeatureType, PolicyFeature
+        from lerobot.policies.pi05.configuration_pi05 import PI05Config
+        from lerobot.policies.pi05.modeling_pi05 import PI05Policy
+
+        cams, res, n_tok = ("observation.images.front", "observation.images.wrist"), 224, 200
+        feats = {k: PolicyFeature(type=FeatureType.VISUAL, shape=(3, res, res)) for k in cams}
+        feats["observation.state"] = PolicyFeature(type=FeatureType.STATE, shape=(8,))
+        config = PI05Config(input_features=feats,
+                            output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(7,))},
+                            chunk_size=50, n_action_steps=50, num_inference_steps=10, dtype=dtype, device=device)
+        torch.manual_seed(0)
+        with torch.device(device):  # random init directly on the device (timing does not depend on weights)
+            policy = PI05Policy(config)
+        policy.eval()
+    adapter = PI05FrozenPolicy(policy, layers=(layer,))
+    g = torch.Generator().manual_seed(0)
+    obs = {k: torch.rand(1, 3, res, res, generator=g).to(device) for k in cams}
+    obs["observation.language.tokens"] = torch.randint(0, 250_000, (1, n_tok), generator=g).to(device)
+    mask = torch.zeros(1, n_tok, dtype=torch.bool)
+    mask[:, : min(48, n_tok)] = True  # a realistic prompt, right-padded to the tokenizer length
+    obs["observation.language.attention_mask"] = mask.to(device)
+    bare = lambda: policy.predict_action_chunk(obs)  # noqa: E731  LeRobot's unmodified path
+    return adapter, obs, bare, f"pi05/{size} layer {layer} dtype {dtype}"
+
+
+def build_act(device: str):
+    from causeway_core.policies.lerobot_act import ACTFrozenPolicy
+    from causeway_core.policies.tiny import build_tiny_act
+
+    policy = build_tiny_act(chunk_size=50, device=device)
+    adapter = ACTFrozenPolicy(policy)
+    g = torch.Generator().manual_seed(0)
+    obs = {"observation.images.front": torch.rand(1, 3, 32, 32, generator=g).to(device),
+           "observation.state": torch.randn(1, 8, generator=g).to(device)}
+    return adapter, obs, (lambda: policy.predict_action_chunk(obs)), "act/tiny (K=1)"
+
+
+def time_loop(fn: Callable[[], object], device: torch.device, n: int, warmup: int) -> tuple[list[float], int]:
+    for _ in range(warmup):
+        fn()
+    _sync(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    times = []
+    for _ in range(n):
+        _sync(device)
+        t0 = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(time.perf_counter() - t0)
+    peak = torch.cuda.max_memory_allocated(device) if device.type == "cuda" else -1
+    return times, peak
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="causeway bench latency", description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", choices=("pi05", "act"), default="pi05")
+    ap.add_argument("--size", choices=("full", "tiny"), default=None, help="pi05 size (default: full on CUDA, tiny on CPU)")
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--dtype", choices=("bfloat16", "float32"), default=None)
+    ap.add_argument("--layer", type=int, default=15)
+    ap.add_argument("--chunks", type=int, default=50)
+    ap.add_argument("--warmup", type=int, default=5)
+    ap.add_argument("--vjp", choices=("batched", "per_channel"), default="batched")
+    ap.add_argument("--json", default=None, help="write the figures here")
+    args = ap.parse_args(argv)
+
+    from causeway_core.write.composition import compose_delta
+    from causeway_core.write.engine import WriteEngine, WriteEngineConfig
+
+    device = torch.device(args.device)
+    size = args.size or ("full" if device.type == "cuda" else "tiny")
+    dtype = args.dtype or ("bfloat16" if device.type == "cuda" else "float32")
+    if device.type == "cuda":
+        torch.backends.cuda.matmul.allow_tf32 = True
+    t_build = time.perf_counter()
+    if args.policy == "pi05":
+        adapter, obs, bare, label = build_pi05(size, args.device, dtype, args.layer)
+    else:
+        adapter, obs, bare, label = build_act(args.device)
+    build_s = time.perf_counter() - t_build
+    engine = WriteEngine(adapter, WriteEngineConfig(vjp=args.vjp))
+    weights = torch.cuda.memory_allocated(device) if device.type == "cuda" else -1
+    stages: dict[str, list[float]] = {"prefix": [], "gradient_pass": [], "final_decode": []}
+
+    def causeway():
+        _sync(device)
+        t0 = time.perf_counter()
+        ctx = adapter.prepare(obs, None)
+        _sync(device)
+        t1 = time.perf_counter()
+        units = engine.channel_gradients(ctx, ALL_CHANNELS, DIRECTIONS)[0]
+        _sync(device)
+        t2 = time.perf_counter()
+        delta = compose_delta({c: units[c] for c in RETURN_GAINS}, RETURN_GAINS)
+        engine.decode_with_delta(ctx, delta)
+        _sync(device)
+        t3 = time.perf_counter()
+        stages["prefix"].append(t1 - t0)
+        stages["gradient_pass"].append(t2 - t1)
+        stages["final_decode"].append(t3 - t2)
+
+    with torch.no_grad():
+        bare_times, bare_peak = time_loop(bare, device, args.chunks, args.warmup)
+    cw_times, cw_peak = time_loop(causeway, device, args.chunks, args.warmup)
+    for k in stages:
+        stages[k] = stages[k][args.warmup:]
+
+    med = lambda xs: statistics.median(xs) * 1e3  # noqa: E731  ms
+    result = {
+        "policy": label,
+        "device": torch.cuda.get_device_name(device) if device.type == "cuda" else f"cpu ({torch.get_num_threads()} threads)",
+        "torch": torch.__version__,
+        "chunks": args.chunks,
+        "warmup": args.warmup,
+        "K": adapter.num_decoding_steps,
+        "H": adapter.chunk_length,
+        "vjp": args.vjp,
+        "build_s": round(build_s, 1),
+        "bare_ms_median": round(med(bare_times), 2),
+        "causeway_ms_median": round(med(cw_times), 2),
+        "ratio": round(med(cw_times) / med(bare_times), 3),
+        "causeway_stage_ms_median": {k: round(med(v), 2) for k, v in stages.items()},
+        "weights_gib": round(weights / 2**30, 3) if weights >= 0 else None,
+        "bare_peak_gib": round(bare_peak / 2**30, 3) if bare_peak >= 0 else None,
+        "causeway_peak_gib": round(cw_peak / 2**30, 3) if cw_peak >= 0 else None,
+        "peak_overhead_gib": round((cw_peak - bare_peak) / 2**30, 3) if bare_peak >= 0 else None,
+    }
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
