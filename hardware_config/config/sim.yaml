@@ -23,8 +23,8 @@ contact:
     friction: [0.8, 0.005, 0.0001]
     condim: 3
 arm_servo:                 # position actuators on joint1..6 (MuJoCo gainprm/biasprm); gravity
-  kp: [2000.0, 2000.0, 1500.0, 600.0, 600.0, 300.0]   # Nm/rad
-  kv: [120.0, 120.0, 80.0, 30.0, 30.0, 12.0]          # Nm s/rad
+  kp: [6000.0, 6000.0, 4000.0, 1500.0, 1500.0, 800.0]  # Nm/rad (stiff: ~30 ms lag, so a 0.1 s step reaches its target)
+  kv: [160.0, 160.0, 100.0, 40.0, 40.0, 20.0]          # Nm s/rad
   armature: [0.2, 0.2, 0.15, 0.05, 0.05, 0.02]        # kg m^2, reflected rotor inertia (stability)
   gravcomp: true           # bodies are gravity compensated, like the xArm controller
 gripper_servo:             # position actuator on drive_joint (0 open ... 0.85 closed)
