@@ -1,0 +1,189 @@
+"""The safety envelope: the last gate before any command reaches the arm (DESIGN.md §5).
+
+Every joint-space command — decoded by the policy, with or without the write, or from any other
+source — passes :meth:`SafetyEnvelope.check` against the robot's *measured* state. A command is
+either accepted unchanged or rejected with a cause; a rejected command is replaced by a hold of
+the measured position. Nothing is silently clipped into a different motion, except joint targets
+that lie inside the margin band of a limit, which are clamped to the band (the arm stops at the
+margin instead of stopping dead a hair before it).
+
+Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
+``joint_step``, ``joint_velocity``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
+``stale_images``, ``stopped``, ``bad_chunk``, ``ik_failed``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+CAUSES = (
+    "non_finite",
+    "joint_limit",
+    "joint_step",
+    "joint_velocity",
+    "workspace",
+    "tcp_step",
+    "stale_joint_states",
+    "stale_images",
+    "stopped",
+    "bad_chunk",
+    "ik_failed",
+)
+
+
+@dataclass(frozen=True)
+class WorkspaceBox:
+    """Axis-aligned TCP box in ``link_base`` (m)."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+    z: tuple[float, float]
+
+    def contains(self, p: np.ndarray) -> bool:
+        return all(lo <= float(v) <= hi for v, (lo, hi) in zip(p, (self.x, self.y, self.z)))
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits of the envelope (hardware_config/config/safety.yaml)."""
+
+    workspace: WorkspaceBox
+    joint_limit_margin_rad: float = 0.02
+    max_joint_velocity_rad_s: float = 1.0
+    max_joint_step_rad: float = 0.15
+    max_tcp_step_m: float = 0.04
+    stale_joint_states_s: float = 0.25
+    stale_images_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in (
+            "joint_limit_margin_rad", "max_joint_velocity_rad_s", "max_joint_step_rad",
+            "max_tcp_step_m", "stale_joint_states_s", "stale_images_s",
+        ):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"safety.{name} must be a finite number >= 0, got {v!r}")
+        for axis in ("x", "y", "z"):
+            lo, hi = getattr(self.workspace, axis)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"safety.workspace.{axis} must be [low, high] with low < high")
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], where: str = "safety.yaml") -> "SafetyConfig":
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: expected a mapping")
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"{where}: unknown keys {unknown}")
+        if "workspace" not in data:
+            raise ValueError(f"{where}: missing key 'workspace'")
+        ws = data["workspace"]
+        if not isinstance(ws, Mapping) or set(ws) != {"x", "y", "z"}:
+            raise ValueError(f"{where}: workspace needs exactly x, y, z ranges")
+        try:
+            box = WorkspaceBox(**{k: (float(v[0]), float(v[1])) for k, v in ws.items()})
+        except (TypeError, ValueError, IndexError) as exc:
+            raise ValueError(f"{where}: workspace ranges must be [low, high] numbers") from exc
+        rest = {k: v for k, v in data.items() if k != "workspace"}
+        return cls(workspace=box, **rest)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "SafetyConfig":
+        from causeway_core.paths import config_file
+
+        path = Path(path) if path is not None else config_file("safety.yaml")
+        return cls.from_mapping(yaml.safe_load(path.read_text()), where=str(path))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Outcome of one check: ``command`` is what may be sent (the hold when rejected)."""
+
+    accepted: bool
+    command: np.ndarray  # (6,) joint targets, rad
+    cause: str | None = None
+    detail: str = ""
+
+
+@dataclass
+class RejectionLog:
+    """Counts rejections per cause; ``report`` is called once per cause (first occurrence)."""
+
+    report: Callable[[str, str], None] | None = None
+    counts: Counter = field(default_factory=Counter)
+
+    def record(self, cause: str, detail: str) -> None:
+        if cause not in CAUSES:
+            raise ValueError(f"unknown rejection cause {cause!r}")
+        first = self.counts[cause] == 0
+        self.counts[cause] += 1
+        if first and self.report is not None:
+            self.report(cause, detail)
+
+    def as_lists(self) -> tuple[list[str], list[int]]:
+        causes = [c for c in CAUSES if self.counts[c]]
+        return causes, [int(self.counts[c]) for c in causes]
+
+
+class SafetyEnvelope:
+    """Joint limits, joint step and velocity limits, TCP workspace box and TCP step (Sec. DESIGN §5).
+
+    ``fk`` maps 6 joint positions to the TCP pose (p, R) — the same Pinocchio model the controller
+    uses (``XArm6Kinematics.fk``). ``lower``/``upper`` are the URDF joint limits (rad).
+    """
+
+    def __init__(self, config: SafetyConfig, lower, upper, fk, log: RejectionLog | None = None):
+        self.config = config
+        self.lower = np.asarray(lower, dtype=float) + config.joint_limit_margin_rad
+        self.upper = np.asarray(upper, dtype=float) - config.joint_limit_margin_rad
+        if self.lower.shape != (6,) or np.any(self.lower >= self.upper):
+            raise ValueError("joint limits must be 6 pairs with lower < upper (after the margin)")
+        self.fk = fk
+        self.log = log or RejectionLog()
+
+    def reject(self, cause: str, hold: np.ndarray, detail: str) -> Verdict:
+        self.log.record(cause, detail)
+        return Verdict(False, np.array(hold, dtype=float), cause, detail)
+
+    def check(self, q_measured, q_command, dt: float) -> Verdict:
+        """Accept ``q_command`` (rad) to be reached ``dt`` s from now, or reject it (hold)."""
+        cfg = self.config
+        q_now = np.asarray(q_measured, dtype=float).reshape(-1)
+        q_cmd = np.asarray(q_command, dtype=float).reshape(-1)
+        if q_now.shape != (6,) or not np.all(np.isfinite(q_now)):
+            raise ValueError(f"measured joint positions must be 6 finite values, got {q_now}")
+        if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
+            return self.reject("non_finite", q_now, f"command {q_cmd} is not 6 finite values")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be > 0, got {dt}")
+        band = cfg.joint_limit_margin_rad + 1e-9
+        if np.any(q_cmd < self.lower - band) or np.any(q_cmd > self.upper + band):
+            bad = np.flatnonzero((q_cmd < self.lower - band) | (q_cmd > self.upper + band))
+            return self.reject("joint_limit", q_now, f"joints {[int(i) + 1 for i in bad]} outside limits")
+        q_cmd = np.clip(q_cmd, self.lower, self.upper)
+        step = np.abs(q_cmd - q_now)
+        if float(step.max()) > cfg.max_joint_step_rad:
+            j = int(step.argmax())
+            return self.reject("joint_step", q_now, f"joint{j + 1} step {step[j]:.3f} rad > {cfg.max_joint_step_rad}")
+        if float(step.max()) / dt > cfg.max_joint_velocity_rad_s:
+            j = int(step.argmax())
+            return self.reject(
+                "joint_velocity", q_now, f"joint{j + 1} {step[j] / dt:.2f} rad/s > {cfg.max_joint_velocity_rad_s}"
+            )
+        p_cmd, _ = self.fk(q_cmd)
+        if not cfg.workspace.contains(p_cmd):
+            return self.reject("workspace", q_now, f"TCP {np.round(p_cmd, 3).tolist()} outside the workspace box")
+        p_now, _ = self.fk(q_now)
+        tcp_step = float(np.linalg.norm(p_cmd - p_now))
+        if tcp_step > cfg.max_tcp_step_m:
+            return self.reject("tcp_step", q_now, f"TCP step {tcp_step * 1000:.0f} mm > {cfg.max_tcp_step_m * 1000:.0f} mm")
+        return Verdict(True, q_cmd)
