@@ -30,6 +30,10 @@ hold o_B throughout, early handoff does not apply there and the write ends after
 o_B is lost on the way, the schedule falls back to the open branch (PREPOINT if the gripper is
 open, else RELEASE).
 
+T* follows its reference object (``p* = p_ref + offset``), except that in the open branch the
+reference position is frozen at its last open-hand value while the fingers are closed, so that
+grasping o_B does not carry T* away with the hand.
+
 The schedule issues no motor command: each step returns which channels are active with which
 gains, the current position target and R*, and the errors for the status topic.
 """
@@ -146,6 +150,7 @@ class EngagementSchedule:
         self._gamma_steps = 0
         self._dwell_steps = 0
         self._grasp_steps = 0
+        self._latched: dict[str, np.ndarray] = {}
 
     @property
     def phase(self) -> Phase | None:
@@ -153,6 +158,21 @@ class EngagementSchedule:
         return self._phase
 
     # ----------------------------------------------------------------------------------------
+
+    def _target_pose(self, g: GripperState, objects) -> tuple[np.ndarray, np.ndarray]:
+        """World (p*, R*) of the current branch's target.
+
+        The reference position is tracked while the hand is open; once the fingers close in the
+        open branch, the last open-hand position is held, so an object being picked up does not
+        drag T* (and the neighbourhood) along with the hand.
+        """
+        target = self.targets[self._branch]
+        ref = target.reference
+        if ref not in objects:
+            raise KeyError(f"schedule needs the pose of {ref!r}; have {sorted(objects)}")
+        if self._branch == CLOSED_PHASE or g.is_open or ref not in self._latched:
+            self._latched[ref] = np.array(objects[ref], dtype=float)
+        return target.world_pose({ref: self._latched[ref]})
 
     def _holds_target_object(self, g: GripperState) -> bool:
         assert self.task is not None
@@ -210,8 +230,7 @@ class EngagementSchedule:
             return self._output(Phase(self._phase), None, None, None, False, p, R)
 
         for _ in range(6):  # transitions may chain within one step (e.g. RELEASE → PREPOINT)
-            target = self.targets[self._branch]
-            p_star, R_star = target.world_pose(object_positions)
+            p_star, R_star = self._target_pose(gripper, object_positions)
             nb = in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood)
             phase = self._phase
             if phase in (Phase.BARE, Phase.HANDOFF):
@@ -261,7 +280,7 @@ class EngagementSchedule:
                     if abs(r) < cfg.gamma_rad:
                         self._enter(Phase.APPROACH, "p0 reached and |r| < gamma: target p*")
                         continue
-                    if self._gamma_steps >= cfg.n_gamma:
+                    if self._gamma_steps > cfg.n_gamma:  # N_γ further PREPOINT steps done
                         self._enter(Phase.APPROACH, "p0 reached, N_gamma steps elapsed: target p*")
                         continue
                     self._gamma_steps += 1
@@ -280,8 +299,7 @@ class EngagementSchedule:
         else:  # pragma: no cover - the transition graph has no cycle this long
             raise RuntimeError("schedule transitions did not settle")
 
-        target = self.targets[self._branch]
-        p_star, R_star = target.world_pose(object_positions)
+        p_star, R_star = self._target_pose(gripper, object_positions)
         nb = in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood)
         before_pstar = self._phase in (Phase.RELEASE, Phase.PREPOINT)
         ref = prepoint(p_star, R_star, cfg.prepoint_distance_m) if before_pstar else p_star
