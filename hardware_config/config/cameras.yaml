@@ -10,9 +10,9 @@ cameras:
     parent: link_base
     width: 224
     height: 224
-    fovy_deg: 52.0
-    pos: [1.30, 0.0, 0.80]      # m, across the table from the robot, looking back at it
-    lookat: [0.34, 0.0, 0.06]   # m
+    fovy_deg: 55.0
+    pos: [1.30, 0.0, 1.00]      # m, across the table from the robot, looking back at it
+    lookat: [0.30, 0.0, 0.10]   # m
   wrist:
     parent: link6
     width: 224

@@ -1,0 +1,175 @@
+"""``causeway collect``: scripted-expert demonstrations as a LeRobotDataset v3 on local disk.
+
+Paper Sec. VI: 30 demonstrations per task on the real robot; the sim default is the same. Each
+episode: reset(task, init_index = episode % 8, seed = base seed + episode // 8), run the scripted
+expert until it reports DONE (or ``--max-steps``), record every policy step (10 Hz). Only
+successful episodes are saved (failures are counted and reported).
+
+Features (lerobot 0.6.1 ``LeRobotDataset.create``):
+  observation.images.front / .wrist  224x224x3 uint8 (video by default, PNG with --images)
+  observation.state        (8,)  joint1..6, drive_joint (rad), gripper closure [0,1]
+  observation.ee_pose      (7,)  TCP p (m) + quaternion (x,y,z,w) in link_base
+  observation.object_poses (42,) for button, bowl, plate, shelf, corn, drawer: p (3) + quat xyzw (4)
+  action                   (7,)  [dx,dy,dz,drx,dry,drz,g] (DESIGN.md §6)
+  task                     the instruction string from the shared task library
+With --no-render the image features are omitted (fast; for tests and sweeps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np  # noqa: E402
+
+from sim_bridge.scene import OBJECT_NAMES  # noqa: E402
+from sim_bridge.tasks import SIM_TASKS  # noqa: E402
+
+STATE_NAMES = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint", "gripper"]
+EE_POSE_NAMES = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+ACTION_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "g"]
+OBJECT_POSE_NAMES = [f"{o}.{k}" for o in OBJECT_NAMES for k in EE_POSE_NAMES]
+
+
+def dataset_features(render: bool, width: int = 224, height: int = 224, video: bool = True) -> dict:
+    feats = {
+        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
+        "observation.ee_pose": {"dtype": "float32", "shape": (7,), "names": EE_POSE_NAMES},
+        "observation.object_poses": {"dtype": "float32", "shape": (len(OBJECT_POSE_NAMES),),
+                                     "names": OBJECT_POSE_NAMES},
+        "action": {"dtype": "float32", "shape": (7,), "names": ACTION_NAMES},
+    }
+    if render:
+        for cam in ("front", "wrist"):
+            feats[f"observation.images.{cam}"] = {
+                "dtype": "video" if video else "image",
+                "shape": (height, width, 3),
+                "names": ["height", "width", "channels"],
+            }
+    return feats
+
+
+def _quat_xyzw(R: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(R, float).reshape(9))
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def frame_from(obs: dict, action: np.ndarray, instruction: str, render: bool) -> dict:
+    state = np.concatenate([obs["joint_positions"], [obs["gripper"]]]).astype(np.float32)
+    ee = np.concatenate([obs["ee_position"], _quat_xyzw(obs["ee_rotation"])]).astype(np.float32)
+    objs = np.concatenate([np.concatenate(obs["objects"][n]) for n in OBJECT_NAMES]).astype(np.float32)
+    frame = {
+        "observation.state": state,
+        "observation.ee_pose": ee,
+        "observation.object_poses": objs,
+        "action": np.asarray(action, np.float32),
+        "task": instruction,
+    }
+    if render:
+        frame["observation.images.front"] = obs["images"]["front"]
+        frame["observation.images.wrist"] = obs["images"]["wrist"]
+    return frame
+
+
+def instruction_of(task: str) -> str:
+    from causeway_core.tasks import load_task_library
+
+    return load_task_library()[task].instruction
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="causeway collect", description=__doc__.split("\n")[0])
+    p.add_argument("--tasks", default=",".join(SIM_TASKS), help="comma-separated task names")
+    p.add_argument("--episodes-per-task", type=int, default=30)
+    p.add_argument("--out", default="data/sim_demos", help="dataset root directory (must not exist)")
+    p.add_argument("--repo-id", default="causeway/sim_demos")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-steps", type=int, default=200)
+    p.add_argument("--no-render", action="store_true", help="omit camera images")
+    p.add_argument("--images", action="store_true", help="store PNG frames instead of video")
+    a = p.parse_args(argv)
+    a.task_list = [t.strip() for t in a.tasks.split(",") if t.strip()]
+    for t in a.task_list:
+        if t not in SIM_TASKS:
+            p.error(f"unknown task {t!r}; choose from {','.join(SIM_TASKS)}")
+    if a.episodes_per_task < 1:
+        p.error("--episodes-per-task must be >= 1")
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from sim_bridge.expert import ScriptedExpert
+    from sim_bridge.world import SimWorld
+
+    out = Path(args.out)
+    if out.exists():
+        print(f"error: {out} exists; choose a new --out", file=sys.stderr)
+        return 2
+    render = not args.no_render
+    world = SimWorld(render=render)
+    fps = round(1.0 / world.dt)
+    ds = LeRobotDataset.create(
+        repo_id=args.repo_id, fps=fps, root=out, robot_type="xarm6",
+        features=dataset_features(render, video=not args.images), use_videos=not args.images,
+    )
+    n_init = world.layout.n_initial_states
+    summary = {"episodes": {}, "failed": {}, "steps": {}}
+    t0 = time.time()
+    for task in args.task_list:
+        instruction = instruction_of(task)
+        saved = failed = 0
+        steps = []
+        episode = 0
+        while saved < args.episodes_per_task:
+            if episode >= 3 * args.episodes_per_task:
+                print(f"error: too many failed {task} demos ({failed})", file=sys.stderr)
+                return 1
+            init_index = episode % n_init
+            seed = args.seed + episode // n_init
+            episode += 1
+            obs = world.reset(task, init_index, seed)
+            expert = ScriptedExpert()
+            expert.reset(task)
+            frames = []
+            for _ in range(args.max_steps):
+                action = expert.act(world)
+                frames.append(frame_from(obs, action, instruction, render))
+                obs = world.step(action)
+                if expert.phase == "DONE":
+                    break
+            if not world.success(task):
+                failed += 1
+                continue
+            for f in frames:
+                ds.add_frame(f)
+            ds.save_episode()
+            saved += 1
+            steps.append(len(frames))
+        summary["episodes"][task] = saved
+        summary["failed"][task] = failed
+        summary["steps"][task] = {"mean": float(np.mean(steps)), "max": int(np.max(steps))}
+        print(f"{task}: {saved} demos saved, {failed} failed, mean length {np.mean(steps):.1f} steps",
+              flush=True)
+    ds.finalize()
+    world.close()
+    summary["seconds"] = round(time.time() - t0, 1)
+    (out / "collect_summary.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""Scripted expert: solves each task, grasps around steps 45-65, and recovers from other tasks' states."""
+
+import pytest
+
+pytestmark = pytest.mark.sim
+pytest.importorskip("mujoco")
+
+
+@pytest.fixture(scope="module")
+def world():
+    from sim_bridge.world import SimWorld
+
+    w = SimWorld(render=False)
+    yield w
+    w.close()
+
+
+def run(world, expert, task, steps=180):
+    for _ in range(steps):
+        world.step(expert.act(world))
+        if expert.phase == "DONE":
+            break
+
+
+@pytest.mark.parametrize("task", ["button", "plate", "shelf", "corn"])
+@pytest.mark.parametrize("init_index", [1, 6])
+def test_expert_solves_task(world, task, init_index):
+    from sim_bridge.expert import ScriptedExpert
+
+    world.reset(task, init_index, 3)
+    e = ScriptedExpert()
+    e.reset(task)
+    run(world, e, task)
+    assert world.success(task)
+    assert world.step_count <= 160
+    if task != "button":
+        assert 40 <= e.grasp_step <= 70
+
+
+def test_expert_starts_mid_task_holding_the_wrong_object(world):
+    """Switch corn -> plate right after the corn is lifted: release it, then do the plate task."""
+    from sim_bridge.expert import ScriptedExpert
+
+    world.reset("corn", 0, 0)
+    e = ScriptedExpert()
+    e.reset("corn")
+    for _ in range(120):
+        world.step(e.act(world))
+        if e.phase == "CARRY":
+            break
+    assert world.held_object() == "corn"
+    e2 = ScriptedExpert()
+    e2.reset("plate")
+    run(world, e2, "plate", steps=200)
+    assert world.success("plate")
+
+
+def test_expert_starts_holding_the_right_object(world):
+    """Switch plate -> shelf while the bowl is held: carries it on to the shelf without re-grasp."""
+    from sim_bridge.expert import ScriptedExpert
+
+    world.reset("plate", 4, 1)
+    e = ScriptedExpert()
+    e.reset("plate")
+    for _ in range(120):
+        world.step(e.act(world))
+        if e.phase == "CARRY":
+            break
+    e2 = ScriptedExpert()
+    e2.reset("shelf")
+    run(world, e2, "shelf", steps=150)
+    assert e2.grasp_step is None  # never re-grasped
+    assert world.success("shelf") and not world.success("plate")
