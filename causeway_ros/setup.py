@@ -20,6 +20,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "policy_node = causeway_ros.policy_node:main",
+            "xarm_driver = causeway_ros.xarm_driver:main",
+            "recorder = causeway_ros.recorder:main",
             "status_monitor = causeway_ros.status_monitor:main",
         ],
     },

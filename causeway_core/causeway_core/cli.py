@@ -37,10 +37,10 @@ VERBS: tuple[Verb, ...] = (
          "causeway_ros (source scripts/env.sh)"),
     Verb("bringup", "causeway_ros.cli:bringup", "start sim_node/policy_node/recorder",
          "causeway_ros (source scripts/env.sh)"),
-    Verb("replay", "causeway_ros.cli:replay", "republish a bag, or re-decode it offline",
+    Verb("replay", "causeway_ros.bag_cli:main_replay", "republish a bag, or re-decode it offline",
          "causeway_ros (source scripts/env.sh)"),
-    Verb("view", "causeway_ros.cli:view", "write a Rerun recording of a bag", "rerun-sdk"),
-    Verb("bag", "causeway_ros.cli:bag", "bag utilities (repair)", "mcap"),
+    Verb("view", "causeway_ros.bag_cli:main_view", "write a Rerun recording of a bag", "rerun-sdk"),
+    Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair)", "mcap"),
 )
 
 

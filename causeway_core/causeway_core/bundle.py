@@ -1,0 +1,73 @@
+"""A policy bundle: everything the controller needs for one frozen policy, in one folder.
+
+    <bundle>/
+      config.json, model.safetensors, policy_*processor*.json ...   LeRobot save_pretrained output
+      reentry/targets.yaml, reentry/demonstrated_sets.npz            T* and S_B(g) (reentry.py)
+      causeway.yaml                                                  gain profile name, write site
+
+The policy type in ``config.json`` ("type") selects the adapter module that builds a
+:class:`causeway_core.policies.base.FrozenPolicy` from the folder; each such module exposes
+``from_checkpoint(path, device) -> FrozenPolicy``. ``causeway.yaml`` may name another module as
+``adapter:`` (a user's own policy class; the module must be importable).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from causeway_core.config import BasinConfig, GainProfile, load_gain_profile
+from causeway_core.reentry import ReentryLibrary
+from causeway_core.tasks import TaskLibrary
+
+ADAPTERS = {
+    "causeway_sim_vla": "causeway_core.policies.sim_vla.adapter",
+    "pi05": "causeway_core.policies.lerobot_pi05",
+}
+
+
+@dataclass
+class PolicyBundle:
+    path: Path
+    policy: object  # FrozenPolicy
+    reentry: ReentryLibrary
+    gains: GainProfile
+    gain_profile: str
+
+
+def policy_type(path: str | Path) -> str:
+    cfg = Path(path) / "config.json"
+    if not cfg.is_file():
+        raise FileNotFoundError(f"{path} is not a LeRobot checkpoint folder (no config.json)")
+    kind = json.loads(cfg.read_text()).get("type")
+    if kind not in ADAPTERS:
+        raise ValueError(f"{cfg}: policy type {kind!r} has no Causeway adapter (known: {sorted(ADAPTERS)})")
+    return kind
+
+
+def load_bundle(
+    path: str | Path,
+    library: TaskLibrary,
+    basin_config: BasinConfig,
+    device: str = "cpu",
+    gain_profile: str | None = None,
+) -> PolicyBundle:
+    """Load policy, re-entry data and gains from ``path`` (offline; nothing is downloaded)."""
+    path = Path(path)
+    meta = {}
+    if (path / "causeway.yaml").is_file():
+        meta = yaml.safe_load((path / "causeway.yaml").read_text()) or {}
+    unknown = sorted(set(meta) - {"gain_profile", "adapter"})
+    if unknown:
+        raise ValueError(f"{path / 'causeway.yaml'}: unknown keys {unknown}")
+    module = importlib.import_module(meta.get("adapter") or ADAPTERS[policy_type(path)])
+    policy = module.from_checkpoint(path, device)
+    reentry = ReentryLibrary.load(path / "reentry", library, basin_config)
+    name = gain_profile or meta.get("gain_profile")
+    if not name:
+        raise ValueError(f"{path}: no gain profile (pass one or set gain_profile in causeway.yaml)")
+    return PolicyBundle(path, policy, reentry, load_gain_profile(name), name)

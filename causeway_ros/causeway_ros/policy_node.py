@@ -1,0 +1,408 @@
+"""``ros2 run causeway_ros policy_node``: the frozen policy + Causeway on the xArm 6 (DESIGN.md §4-5).
+
+A thin shell over :class:`causeway_core.controller.CausewayController` — the same class the
+evaluation harness runs. Threads:
+
+* ROS callbacks (single-threaded executor) only store the newest message of each input;
+* the control timer (``control_rate_hz``, 10 Hz) checks freshness, steps the schedule, takes the
+  next action of the current chunk, IK → safety envelope → publishes one-point trajectories on
+  the arm and gripper controllers' topics;
+* an inference thread decodes the next chunk (bare, or with the write) whenever the control loop
+  asks for one, so a slow Causeway chunk never stalls the arm: the loop keeps streaming the
+  current chunk and swaps in the new one when it is ready, skipping the actions whose time
+  passed while it was decoded.
+
+Holding (empty trajectory: ros2_control's JointTrajectoryController stops and holds) happens on
+stale joint states or images, on a non-finite chunk, when the chunk runs out, and between
+``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
+cause.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
+from rcl_interfaces.msg import ParameterDescriptor
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from causeway_msgs.msg import ObjectPoses, Status
+from causeway_core.observation import RobotObservation
+from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
+from causeway_ros import ros_conversions as conv
+
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+INSTRUCTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+MAX_INSTRUCTION_CHARS = 512
+
+PARAMETERS: tuple[tuple[str, object, str], ...] = (
+    ("policy", "", "policy bundle folder (LeRobot checkpoint + reentry/ + causeway.yaml)"),
+    ("device", "cpu", "torch device for the policy: cpu, cuda, cuda:0 ..."),
+    ("method", "causeway", "causeway: engage the write after a switch; bare: never (baseline)"),
+    ("gain_profile", "", "gain profile in hardware_config/config/gains.yaml ('' = the bundle's)"),
+    ("control_rate_hz", 10.0, "rate of streamed commands (one policy action per tick)"),
+    ("n_action_steps", 8, "actions executed from a chunk before the next one is decoded"),
+    ("stale_joint_states_ms", 250.0, "hold when /joint_states is older than this"),
+    ("stale_images_ms", 500.0, "hold when any camera image is older than this"),
+    ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
+    ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
+    ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
+)
+
+
+@dataclass
+class _ChunkCursor:
+    chunk: np.ndarray  # (H, 7)
+    index: int  # next action to execute
+    executed: int  # actions of this chunk executed so far
+    plan: object  # causeway_core.controller.Plan
+
+
+class PolicyNode(Node):
+    def __init__(self, controller_factory=None) -> None:
+        super().__init__("policy_node")
+        for name, default, text in PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(description=text))
+        p = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.dt = 1.0 / float(p("control_rate_hz"))
+        self.n_action_steps = int(p("n_action_steps"))
+        self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
+        self.stale_image_s = float(p("stale_images_ms")) / 1000.0
+        self.cameras = tuple(p("cameras"))
+
+        self.rejections = RejectionLog(report=lambda cause, detail: self.get_logger().warning(f"[{cause}] {detail}"))
+        self.controller = (controller_factory or self._load_controller)()
+        self.kin = self.controller.kinematics
+        self.safety = SafetyEnvelope(
+            SafetyConfig.load(), self.kin.lower, self.kin.upper, self.kin.fk, self.rejections
+        )
+
+        self._lock = threading.Lock()
+        self._joint: tuple[np.ndarray, float, float] | None = None  # q, closure, receive time
+        self._images: dict[str, tuple[np.ndarray, float]] = {}
+        self._objects: dict[str, np.ndarray] = {}
+        self._cursor: _ChunkCursor | None = None
+        self._stopped = False
+        self._holding_reason: str | None = None
+        self._last_message = ""
+        self._chunks = 0
+        self._plan_requested = threading.Event()
+        self._plan_serial = 0  # bumped on a new instruction: plans of older instructions are dropped
+        self._shutdown = threading.Event()
+
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos_profile_sensor_data)
+        for cam in self.cameras:
+            self.create_subscription(
+                Image, f"/camera/{cam}/image_raw", lambda m, c=cam: self._on_image(c, m), qos_profile_sensor_data
+            )
+        self.create_subscription(ObjectPoses, "/causeway/objects", self._on_objects, 10)
+        self.create_subscription(String, "/causeway/instruction", self._on_instruction, INSTRUCTION_QOS)
+        self.arm_pub = self.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", COMMAND_QOS)
+        self.gripper_pub = self.create_publisher(
+            JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", COMMAND_QOS
+        )
+        self.status_pub = self.create_publisher(Status, "/causeway/status", COMMAND_QOS)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.create_timer(self.dt, self._control_tick)
+        self.create_timer(1.0 / float(p("status_rate_hz")), lambda: self._publish_status())
+        self._inference = threading.Thread(target=self._inference_loop, name="causeway-inference", daemon=True)
+        self._inference.start()
+        first = str(p("initial_instruction"))
+        if first:
+            self._apply_instruction(first)
+        self.get_logger().info(
+            f"policy_node ready: method={self.controller.config.method}, {1 / self.dt:.0f} Hz, "
+            f"{self.n_action_steps} actions/chunk"
+        )
+
+    # ------------------------------------------------------------------ setup
+
+    def _load_controller(self):
+        from causeway_core.bundle import load_bundle
+        from causeway_core.config import load_basin_config, load_schedule_config
+        from causeway_core.controller import CausewayController, ControllerConfig
+        from causeway_core.kinematics import XArm6Kinematics
+        from causeway_core.tasks import load_task_library
+
+        path = str(self.get_parameter("policy").value)
+        if not path:
+            raise ValueError("parameter 'policy' (policy bundle folder) is required")
+        library = load_task_library()
+        basin = load_basin_config()
+        bundle = load_bundle(
+            path, library, basin, device=str(self.get_parameter("device").value),
+            gain_profile=str(self.get_parameter("gain_profile").value) or None,
+        )
+        config = ControllerConfig(
+            method=str(self.get_parameter("method").value),
+            n_action_steps=int(self.get_parameter("n_action_steps").value),
+            control_dt=self.dt,
+            cameras=tuple(self.get_parameter("cameras").value),
+        )
+        self.get_logger().info(f"loaded {path} (gains '{bundle.gain_profile}', tasks {sorted(bundle.reentry)})")
+        return CausewayController(
+            bundle.policy, XArm6Kinematics(), library, bundle.reentry, bundle.gains,
+            load_schedule_config(), basin, config,
+        )
+
+    # ------------------------------------------------------------------ inputs (store only)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, closure = conv.joint_state_arrays(msg)
+            if not (np.all(np.isfinite(q)) and math.isfinite(closure)):
+                raise ValueError("non-finite joint state")
+        except ValueError as exc:
+            self.rejections.record("non_finite", f"bad /joint_states: {exc}")
+            return
+        with self._lock:
+            self._joint = (q, closure, self._now())
+
+    def _on_image(self, camera: str, msg: Image) -> None:
+        try:
+            img = conv.image_array(msg)
+        except ValueError as exc:
+            self.rejections.record("stale_images", f"bad image on {camera}: {exc}")
+            return
+        with self._lock:
+            self._images[camera] = (img, self._now())
+
+    def _on_objects(self, msg: ObjectPoses) -> None:
+        objs = {}
+        for name, pose in zip(msg.names, msg.poses):
+            p = np.array([pose.position.x, pose.position.y, pose.position.z], dtype=float)
+            if np.all(np.isfinite(p)):
+                objs[str(name)] = p
+        with self._lock:
+            self._objects = objs
+
+    def _on_instruction(self, msg: String) -> None:
+        self._apply_instruction(msg.data)
+
+    def _apply_instruction(self, text: str) -> None:
+        if len(text) > MAX_INSTRUCTION_CHARS:
+            self._last_message = f"instruction of {len(text)} characters rejected (limit {MAX_INSTRUCTION_CHARS})"
+            self.get_logger().warning(self._last_message)
+            self._publish_status(instruction=text)
+            return
+        try:
+            update = self.controller.instruct(text)
+        except ValueError as exc:
+            self._last_message = f"instruction rejected: {exc}"
+            self._publish_status(instruction=text)
+            return
+        with self._lock:
+            self._plan_serial += 1
+            self._cursor = None  # re-plan at once under the new instruction
+        self._last_message = update.reason
+        self.get_logger().info(
+            f"instruction {text[:80]!r} -> {update.task.name if update.task else 'unknown'}: {update.reason}"
+        )
+        self._plan_requested.set()
+        self._publish_status(instruction=text)
+
+    # ------------------------------------------------------------------ services
+
+    def _on_stop(self, request, response):
+        self._stopped = True
+        self._hold("stopped", "~/stop called")
+        response.success, response.message = True, "holding until ~/resume"
+        return response
+
+    def _on_resume(self, request, response):
+        self._stopped = False
+        with self._lock:
+            self._cursor = None
+        self._plan_requested.set()
+        response.success, response.message = True, "resumed; re-planning from the current state"
+        return response
+
+    # ------------------------------------------------------------------ control loop
+
+    def _snapshot(self) -> RobotObservation | None:
+        """The newest inputs if all are fresh, else None (and a hold)."""
+        now = self._now()
+        with self._lock:
+            joint, images, objects = self._joint, dict(self._images), dict(self._objects)
+        if joint is None or now - joint[2] > self.stale_joint_s:
+            self._hold("stale_joint_states", "no /joint_states" if joint is None else
+                       f"/joint_states {1000 * (now - joint[2]):.0f} ms old")
+            return None
+        for cam in self.cameras:
+            if cam not in images or now - images[cam][1] > self.stale_image_s:
+                self._hold("stale_images", f"camera {cam} " + ("silent" if cam not in images else
+                           f"{1000 * (now - images[cam][1]):.0f} ms old"))
+                return None
+        return RobotObservation(
+            joint_positions=joint[0], gripper_closure=joint[1],
+            images={c: images[c][0] for c in self.cameras}, object_positions=objects, stamp=joint[2],
+        )
+
+    def _hold(self, cause: str, detail: str) -> None:
+        if self._holding_reason != cause:
+            self.arm_pub.publish(conv.hold_trajectory(conv.ARM_JOINTS))
+            self._holding_reason = cause
+        self.rejections.record(cause, detail)
+
+    def _control_tick(self) -> None:
+        if self._stopped:
+            return
+        obs = self._snapshot()
+        if obs is None:
+            return
+        self.controller.observe(obs)  # one schedule step per control step (Sec. IV-B)
+        with self._lock:
+            cursor = self._cursor
+        if self.controller.instruction is None:
+            return
+        if cursor is None or cursor.index >= len(cursor.chunk):
+            if cursor is not None:
+                self._hold("bad_chunk", "chunk ran out before the next one was decoded")
+            self._plan_requested.set()
+            return
+        action = cursor.chunk[cursor.index]
+        cursor.index += 1
+        cursor.executed += 1
+        if cursor.executed >= self.n_action_steps:
+            self._plan_requested.set()
+        try:
+            q_target, closure, converged = self.controller.joint_target(obs.joint_positions, action)
+        except ValueError as exc:
+            self._hold("non_finite", str(exc))
+            return
+        if not converged:
+            self.rejections.record("ik_failed", "IK did not converge; sending its best joint target through the envelope")
+        verdict = self.safety.check(obs.joint_positions, q_target, self.dt)
+        if not verdict.accepted:
+            self._hold(verdict.cause, verdict.detail)
+            return
+        self._holding_reason = None
+        self.arm_pub.publish(conv.arm_trajectory(verdict.command, self.dt))
+        self.gripper_pub.publish(conv.gripper_trajectory(closure, self.dt))
+
+    # ------------------------------------------------------------------ inference thread
+
+    def _inference_loop(self) -> None:
+        from causeway_core.controller import PlanError
+
+        while not self._shutdown.is_set():
+            if not self._plan_requested.wait(timeout=0.1):
+                continue
+            self._plan_requested.clear()
+            if self._stopped or self.controller.instruction is None:
+                continue
+            obs = self._snapshot()
+            if obs is None:
+                continue
+            with self._lock:
+                serial = self._plan_serial
+            try:
+                plan = self.controller.plan(obs)
+            except (PlanError, ValueError) as exc:
+                self._hold("bad_chunk", f"no usable chunk: {exc}")
+                time.sleep(self.dt)
+                self._plan_requested.set()
+                continue
+            except Exception as exc:  # noqa: BLE001 - the arm must hold, the node must live
+                self._hold("bad_chunk", f"decode raised {type(exc).__name__}: {exc}")
+                self.get_logger().error(f"decode failed: {exc!r}")
+                time.sleep(self.dt)
+                self._plan_requested.set()
+                continue
+            if plan.fallback:
+                self._last_message = plan.fallback
+            skip = int(max(0.0, self._now() - plan.obs_stamp) // self.dt)  # actions whose time passed
+            with self._lock:
+                if serial != self._plan_serial:
+                    continue  # an instruction arrived while decoding: this chunk is for the old one
+                self._cursor = _ChunkCursor(plan.chunk, min(skip, len(plan.chunk) - 1), 0, plan)
+                self._chunks += 1
+            self._publish_status(plan=plan)
+
+    # ------------------------------------------------------------------ status
+
+    def _publish_status(self, plan=None, instruction: str | None = None) -> None:
+        msg = Status()
+        msg.stamp = self.get_clock().now().to_msg()
+        ctl = self.controller
+        text = instruction if instruction is not None else (ctl.instruction or "")
+        msg.instruction = text[:256]
+        task = ctl.task if instruction is None or ctl.instruction == instruction else None
+        msg.target_task = task.name if task else ""
+        msg.instruction_known = task is not None
+        with self._lock:
+            cursor = self._cursor
+        plan = plan or (cursor.plan if cursor else None)
+        phase = ctl.phase()
+        if self._stopped or self._holding_reason:
+            msg.mode = "hold"
+        elif ctl.instruction is None:
+            msg.mode = "idle"
+        else:
+            msg.mode = plan.mode if plan is not None else "bare"
+        msg.phase = phase.name if phase is not None else "BARE"
+        step = plan.schedule if plan is not None else None
+        if step is not None:
+            if step.e_p is not None:
+                msg.position_error = [float(x) for x in step.e_p]
+            if step.e_perp is not None:
+                msg.approach_error = [float(x) for x in step.e_perp]
+            msg.roll_error = float(step.r or 0.0)
+        if plan is not None:
+            msg.channel_names = list(plan.gains)
+            msg.channel_gains = [float(v) for v in plan.gains.values()]
+            msg.write_norm = float(plan.write_norm)
+            msg.decode_latency = float(plan.latency_s)
+        with self._lock:
+            joint = self._joint
+        if joint is not None and task is not None:
+            try:
+                obs = RobotObservation(joint[0], joint[1], {}, dict(self._objects), joint[2])
+                msg.in_entry_basin, failing = ctl.in_entry_basin(obs)
+                msg.basin_violations = list(failing)
+            except (KeyError, ValueError):
+                pass
+        msg.chunk_index = self._chunks
+        msg.rejection_causes, msg.rejection_counts = self.rejections.as_lists()
+        msg.message = self._last_message[:512]
+        self.status_pub.publish(msg)
+
+    def destroy_node(self):
+        self._shutdown.set()
+        return super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = PolicyNode()
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    except rclpy.executors.ExternalShutdownException:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
