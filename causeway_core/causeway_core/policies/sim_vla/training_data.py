@@ -1,0 +1,144 @@
+"""In-memory frame table of a LeRobotDataset for training the sim VLA policies (imitation, Sec. III-A).
+
+The sim demo datasets are small (tens of thousands of frames), so every frame is decoded once
+through ``LeRobotDataset.__getitem__`` (LeRobot's own image/video decoding), resized to the model's
+``image_size`` and kept as uint8. Action chunks follow LeRobot's ``delta_timestamps`` semantics:
+the target for frame i is actions i .. i+H-1 of the same episode; steps past the episode end repeat
+the last action and are flagged in ``action_is_pad`` (excluded from the loss).
+
+The table can be saved/loaded (``torch.save``) so a machine without the dataset's decoders can
+train on exactly the same frames; it records the hash of the dataset it came from.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+
+
+def dataset_hash(root: str | Path) -> str:
+    """sha256 over the relative paths and bytes of every file of a dataset folder (sorted)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"dataset folder {root} does not exist")
+    h = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        h.update(str(path.relative_to(root)).encode())
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+@dataclass
+class FrameTable:
+    """All frames of a dataset. images[key]: (N, 3, s, s) uint8; state (N, S); action (N, 7)."""
+
+    images: dict[str, torch.Tensor]
+    state: torch.Tensor
+    action: torch.Tensor
+    episode_end: torch.Tensor  # (N,) exclusive end index (global) of each frame's episode
+    task_index: torch.Tensor  # (N,) into ``tasks``
+    tasks: list[str]
+    stats: dict[str, dict[str, torch.Tensor]]  # LeRobot dataset stats (state/action used)
+    features: dict  # LeRobot feature dict of the dataset (for the policy's input/output features)
+    source_hash: str
+    num_episodes: int
+
+    def __len__(self) -> int:
+        return int(self.state.shape[0])
+
+    def sample(self, n: int, chunk: int, generator: torch.Generator, device: torch.device,
+               shift_px: int = 0) -> dict:
+        """A random training batch (unnormalised): images float [0,1], state, action chunk, pads, task."""
+        idx = torch.randint(0, len(self), (n,), generator=generator)
+        offs = idx[:, None] + torch.arange(chunk)[None]
+        end = self.episode_end[idx][:, None]
+        pad = offs >= end
+        offs = torch.minimum(offs, end - 1)
+        batch = {}
+        for key, img in self.images.items():
+            x = img[idx].to(device, non_blocking=True).float() / 255.0
+            if shift_px > 0:
+                x = random_shift(x, shift_px, generator)
+            batch[key] = x
+        batch["observation.state"] = self.state[idx].to(device)
+        batch["action"] = self.action[offs].to(device)
+        batch["action_is_pad"] = pad.to(device)
+        batch["task"] = [self.tasks[int(t)] for t in self.task_index[idx]]
+        return batch
+
+    def save(self, path: str | Path) -> None:
+        torch.save(self.__dict__, path)
+
+    @staticmethod
+    def load(path: str | Path) -> "FrameTable":
+        return FrameTable(**torch.load(path, weights_only=False))
+
+
+def random_shift(x: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """DrQ-style augmentation: replicate-pad by ``pad`` px and crop back at a random offset per image."""
+    b, _, h, w = x.shape
+    padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")
+    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
+    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
+    return torch.stack([padded[i, :, oy[i]:oy[i] + h, ox[i]:ox[i] + w] for i in range(b)])
+
+
+def load_frame_table(root: str | Path, image_size: int, num_workers: int = 0) -> FrameTable:
+    """Decode every frame of the LeRobotDataset at ``root`` (offline) into a :class:`FrameTable`."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root)
+    if not (root / "meta" / "info.json").is_file():
+        raise FileNotFoundError(f"{root} is not a LeRobotDataset (no meta/info.json)")
+    ds = LeRobotDataset(repo_id=f"local/{root.name}", root=root)
+    features = dict(ds.meta.features)
+    cams = sorted(k for k, f in features.items() if k.startswith("observation.images.") and f["dtype"] in ("image", "video"))
+    if not cams:
+        raise ValueError(f"dataset {root} has no observation.images.* features")
+    for key in ("observation.state", "action"):
+        if key not in features:
+            raise ValueError(f"dataset {root} has no {key!r} feature (has {sorted(features)})")
+    if tuple(features["action"]["shape"]) != (7,):
+        raise ValueError(f"dataset action must be 7-D (DESIGN.md §6), got {features['action']['shape']}")
+    n = len(ds)
+    images = {k: torch.empty((n, 3, image_size, image_size), dtype=torch.uint8) for k in cams}
+    state = torch.empty((n, int(features["observation.state"]["shape"][0])))
+    action = torch.empty((n, 7))
+    episode = torch.empty(n, dtype=torch.long)
+    task_names: dict[str, int] = {}
+    task_index = torch.empty(n, dtype=torch.long)
+    loader = torch.utils.data.DataLoader(ds, batch_size=64, shuffle=False, num_workers=num_workers)
+    i = 0
+    for batch in loader:
+        b = batch["action"].shape[0]
+        for k in cams:
+            x = batch[k].float()
+            if x.shape[-2:] != (image_size, image_size):
+                x = F.interpolate(x, size=(image_size, image_size), mode="bilinear", align_corners=False, antialias=True)
+            images[k][i:i + b] = (x.clamp(0, 1) * 255).round().to(torch.uint8)
+        state[i:i + b] = batch["observation.state"].float()
+        action[i:i + b] = batch["action"].float()
+        episode[i:i + b] = batch["episode_index"].long()
+        for j, t in enumerate(batch["task"]):
+            task_index[i + j] = task_names.setdefault(t, len(task_names))
+        i += b
+    if i != n:
+        raise RuntimeError(f"read {i} frames from a dataset of {n}")
+    if (episode[1:] < episode[:-1]).any():
+        raise ValueError("dataset frames are not ordered by episode")
+    episode_end = torch.empty(n, dtype=torch.long)
+    change = torch.nonzero(episode[1:] != episode[:-1]).flatten() + 1
+    bounds = torch.cat([torch.tensor([0]), change, torch.tensor([n])])
+    for s, e in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        episode_end[s:e] = e
+    stats = {k: {s: torch.as_tensor(v, dtype=torch.float32) for s, v in ds.meta.stats[k].items()}
+             for k in ("observation.state", "action")}
+    return FrameTable(images=images, state=state, action=action, episode_end=episode_end,
+                      task_index=task_index, tasks=sorted(task_names, key=task_names.get), stats=stats,
+                      features=features, source_hash=dataset_hash(root), num_episodes=len(bounds) - 1)
