@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Status.msg"
   "msg/ObjectPoses.msg"
+  "srv/ResetSim.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs
 )
 

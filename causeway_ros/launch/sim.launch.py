@@ -1,0 +1,35 @@
+"""Headless MuJoCo twin: sim_node + policy_node + recorder, all on sim time.
+
+    ros2 launch causeway_ros sim.launch.py policy:=checkpoints/sim/flow task:=button init_index:=0
+
+Untested in the build environment (no ROS launch tools there); `causeway bringup --sim` starts the
+same executables with the same parameters.
+"""
+
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    config = Path(get_package_share_directory("hardware_config")) / "config"
+    arg = LaunchConfiguration
+    return LaunchDescription([
+        DeclareLaunchArgument("policy", description="policy bundle folder"),
+        DeclareLaunchArgument("task", default_value="button", description="initial scene layout task"),
+        DeclareLaunchArgument("init_index", default_value="0", description="initial-state index 0..7"),
+        DeclareLaunchArgument("seed", default_value="0"),
+        Node(
+            package="sim_bridge", executable="sim_node", output="screen",
+            parameters=[{"use_sim_time": False, "task": arg("task"), "init_index": arg("init_index"), "seed": arg("seed")}],
+        ),
+        Node(
+            package="causeway_ros", executable="policy_node", output="screen",
+            parameters=[str(config / "policy_node.yaml"), {"policy": arg("policy"), "device": "cpu", "use_sim_time": True}],
+        ),
+        Node(package="causeway_ros", executable="recorder", output="screen", parameters=[{"use_sim_time": True}]),
+    ])

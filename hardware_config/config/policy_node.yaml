@@ -1,0 +1,15 @@
+# Parameters of `ros2 run causeway_ros policy_node --ros-args --params-file <this file>`.
+# Every parameter is declared (with its description) in causeway_ros/policy_node.py.
+policy_node:
+  ros__parameters:
+    policy: ""                  # policy bundle folder: LeRobot checkpoint + reentry/ + causeway.yaml
+    device: cuda                # robot PC: GPU (pi05); the sim demo passes cpu
+    method: causeway            # causeway | bare
+    gain_profile: ""            # '' = the bundle's causeway.yaml
+    control_rate_hz: 10.0
+    n_action_steps: 8
+    stale_joint_states_ms: 250.0
+    stale_images_ms: 500.0
+    cameras: [front, wrist]
+    initial_instruction: ""
+    status_rate_hz: 2.0
