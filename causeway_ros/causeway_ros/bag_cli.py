@@ -1,0 +1,149 @@
+"""The ``causeway bag``, ``causeway replay`` and ``causeway view`` verbs (issue 8).
+
+- ``causeway bag repair BAG``: rebuild truncated ``.mcap`` files of a bag directory (or one file)
+  and ``metadata.yaml``; prints what was recovered per file. ``causeway bag info BAG``: topics,
+  counts, time range and the run's provenance records.
+- ``causeway replay BAG [--rate R] [--topics T ...] [--loop] [--clock HZ]``: republish over DDS.
+- ``causeway view BAG [-o OUT.rrd] [--spawn]``: Rerun recording of the run.
+
+``python -m causeway_ros.bag_cli {bag,replay,view} ...`` runs the same functions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+
+def main_bag(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="causeway bag", description="bag utilities")
+    sub = parser.add_subparsers(dest="action", required=True)
+    rep = sub.add_parser("repair", help="recover the complete chunks of truncated .mcap files")
+    rep.add_argument("bag", type=Path, help="bag directory (repaired in place) or one .mcap file")
+    rep.add_argument("--json", action="store_true", help="print the report as JSON")
+    info = sub.add_parser("info", help="topics, counts, time range, provenance")
+    info.add_argument("bag", type=Path)
+    args = parser.parse_args(argv)
+
+    if args.action == "repair":
+        from .bag.repair import repair_bag
+
+        try:
+            reports = repair_bag(args.bag)
+        except (FileNotFoundError, ValueError) as exc:
+            print(f"causeway bag repair: {exc}", file=sys.stderr)
+            return 2
+        total = sum(r.recovered_messages for r in reports)
+        if args.json:
+            print(json.dumps({
+                "recovered_messages": total,
+                "files": [{"source": str(r.source), "output": str(r.output),
+                           "recovered_messages": r.recovered_messages, "recovered_chunks": r.recovered_chunks,
+                           "topic_counts": r.topic_counts, "bytes_dropped": r.bytes_dropped,
+                           "stop_reason": r.stop_reason, "already_complete": r.already_complete}
+                          for r in reports],
+            }, indent=2))
+        else:
+            for r in reports:
+                print(r.line())
+            print(f"recovered {total} messages in total")
+        return 0
+
+    from .bag.reader import bag_topics, read_run_metadata, resolve_files
+
+    try:
+        files = resolve_files(args.bag)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"causeway bag info: {exc}", file=sys.stderr)
+        return 2
+    topics = bag_topics(files)
+    print(f"bag: {args.bag}  files: {[f.name for f in files]}")
+    for t in topics.values():
+        print(f"  {t.name:50s} {t.type:40s} {t.message_count:8d}")
+    run = read_run_metadata(files).get("causeway_run", {})
+    for key in ("git_revision", "policy_checkpoint", "policy_checkpoint_sha256", "parameters"):
+        if key in run:
+            print(f"  {key}: {run[key]}")
+    return 0
+
+
+def main_replay(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="causeway replay",
+                                     description="republish a bag over DDS with its original timing")
+    parser.add_argument("bag", type=Path)
+    parser.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    parser.add_argument("--loop", action="store_true", help="start over at the end")
+    parser.add_argument("--clock", type=float, default=0.0, metavar="HZ",
+                        help="publish /clock from the bag time at HZ (for use_sim_time)")
+    parser.add_argument("--discovery-wait", type=float, default=1.0, help="seconds to wait before the first message")
+    args = parser.parse_args(argv)
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from .bag.replay import ReplayConfig, replay
+
+    try:
+        config = ReplayConfig(rate=args.rate, topics=tuple(args.topics) if args.topics else None,
+                              loop=args.loop, clock_hz=args.clock, discovery_wait_s=args.discovery_wait)
+    except ValueError as exc:
+        parser.error(str(exc))
+    stop = {"flag": False}
+
+    def on_signal(_signum, _frame) -> None:
+        stop["flag"] = True
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    old_int = signal.signal(signal.SIGINT, on_signal)
+    old_term = signal.signal(signal.SIGTERM, on_signal)
+    try:
+        report = replay(args.bag, config, should_stop=lambda: stop["flag"])
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"causeway replay: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+        rclpy.try_shutdown()
+    print(f"replayed {sum(report.published.values())} messages in {report.wall_s:.2f} s "
+          f"({report.passes} pass(es), rate {args.rate}): " +
+          ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) +
+          (f"; /clock ticks={report.clock_ticks}" if args.clock else ""))
+    return 0
+
+
+def main_view(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="causeway view", description="write a Rerun recording (.rrd) of a bag")
+    parser.add_argument("bag", type=Path)
+    parser.add_argument("-o", "--output", type=Path, default=None,
+                        help="output .rrd (default: <run dir>/run.rrd beside the bag)")
+    parser.add_argument("--spawn", action="store_true", help="also open the Rerun viewer (needs a display)")
+    parser.add_argument("--image-every-n", type=int, default=1, help="log every Nth camera frame")
+    args = parser.parse_args(argv)
+    from .bag.view import ViewConfig, write_view
+
+    try:
+        result = write_view(args.bag, ViewConfig(output=args.output, spawn=args.spawn,
+                                                 image_every_n=args.image_every_n))
+    except (FileNotFoundError, ValueError, RuntimeError) as exc:
+        print(f"causeway view: {exc}", file=sys.stderr)
+        return 2
+    print(result.line())
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verbs = {"bag": main_bag, "replay": main_replay, "view": main_view}
+    if not argv or argv[0] not in verbs:
+        print(f"usage: python -m causeway_ros.bag_cli {{{','.join(verbs)}}} ...", file=sys.stderr)
+        return 2
+    return verbs[argv[0]](argv[1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
