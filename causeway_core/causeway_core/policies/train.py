@@ -203,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         "frames": len(table),
         "episodes": table.num_episodes,
         "tasks": table.tasks,
+        "state_names": list(table.features["observation.state"].get("names") or []),
+        "camera_keys": sorted(table.images),
         "parameters": n_params,
         "device": str(device) + (f" ({torch.cuda.get_device_name(device)})" if device.type == "cuda" else ""),
         "data_load_s": round(load_s, 1),

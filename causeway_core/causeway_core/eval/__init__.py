@@ -1,0 +1,1 @@
+"""Evaluation: switch protocol (Sec. III-A, V-A), measurements and reports."""
