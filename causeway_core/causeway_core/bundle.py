@@ -7,8 +7,9 @@
 
 The policy type in ``config.json`` ("type") selects the adapter module that builds a
 :class:`causeway_core.policies.base.FrozenPolicy` from the folder; each such module exposes
-``from_checkpoint(path, device) -> FrozenPolicy``. ``causeway.yaml`` may name another module as
-``adapter:`` (a user's own policy class; the module must be importable).
+a ``module:function`` with ``function(path, device) -> FrozenPolicy``. ``causeway.yaml`` may name
+another one as ``adapter:`` (a user's own policy class; the module must be importable), and
+``adapter_options:`` keyword arguments for it (e.g. ``tokenizer_path`` for pi05, offline).
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ from causeway_core.config import BasinConfig, GainProfile, load_gain_profile
 from causeway_core.reentry import ReentryLibrary
 from causeway_core.tasks import TaskLibrary
 
+# config.json "type" → "module:function" building the FrozenPolicy as function(path, device).
 ADAPTERS = {
-    "causeway_sim_vla": "causeway_core.policies.sim_vla.adapter",
-    "pi05": "causeway_core.policies.lerobot_pi05",
+    "causeway_sim_vla": "causeway_core.policies.sim_vla.loading:frozen_sim_vla",
+    "pi05": "causeway_core.policies.lerobot_pi05:PI05FrozenPolicy.from_pretrained",
 }
 
 
@@ -37,6 +39,14 @@ class PolicyBundle:
     reentry: ReentryLibrary
     gains: GainProfile
     gain_profile: str
+
+
+def _resolve(target: str):
+    module_name, _, attr = target.partition(":")
+    obj = importlib.import_module(module_name)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def policy_type(path: str | Path) -> str:
@@ -61,11 +71,11 @@ def load_bundle(
     meta = {}
     if (path / "causeway.yaml").is_file():
         meta = yaml.safe_load((path / "causeway.yaml").read_text()) or {}
-    unknown = sorted(set(meta) - {"gain_profile", "adapter"})
+    unknown = sorted(set(meta) - {"gain_profile", "adapter", "adapter_options"})
     if unknown:
         raise ValueError(f"{path / 'causeway.yaml'}: unknown keys {unknown}")
-    module = importlib.import_module(meta.get("adapter") or ADAPTERS[policy_type(path)])
-    policy = module.from_checkpoint(path, device)
+    build = _resolve(meta.get("adapter") or ADAPTERS[policy_type(path)])
+    policy = build(path, device=device, **dict(meta.get("adapter_options") or {}))
     reentry = ReentryLibrary.load(path / "reentry", library, basin_config)
     name = gain_profile or meta.get("gain_profile")
     if not name:

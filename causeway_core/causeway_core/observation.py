@@ -5,7 +5,8 @@ every policy at run time, so a policy trained on the sim demos sees on the robot
 saw in training:
 
 * ``observation.images.front`` / ``observation.images.wrist``: float32 (3, H, W) in [0, 1] (RGB);
-* ``observation.state``: float32 (7,) = [joint1 … joint6 (rad), gripper closure (0 open … 1 closed)].
+* ``observation.state``: float32 (8,) = [joint1 … joint6 (rad), drive_joint (rad, 0 open … 0.85
+  closed), gripper closure (0 open … 1 closed)] — the layout ``sim_bridge.collect`` records.
 
 Object poses are NOT a policy input (a VLA sees images, instruction and proprioception); they feed
 the object-centric state ξ (Eq. 2) of the core only.
@@ -21,7 +22,8 @@ import numpy as np
 
 CAMERAS = ("front", "wrist")
 STATE_KEY = "observation.state"
-STATE_DIM = 7
+STATE_DIM = 8
+DRIVE_JOINT_CLOSED = 0.85  # rad at closure 1.0
 
 
 def image_key(camera: str) -> str:
@@ -66,8 +68,9 @@ class RobotObservation:
 
 
 def policy_state(joint_positions, gripper_closure: float) -> np.ndarray:
-    """``observation.state`` (7,) float32: joints (rad) then closure."""
-    return np.concatenate([np.asarray(joint_positions, dtype=np.float32).reshape(6), [np.float32(gripper_closure)]])
+    """``observation.state`` (8,) float32: joints (rad), drive_joint (rad), closure."""
+    c = np.float32(gripper_closure)
+    return np.concatenate([np.asarray(joint_positions, dtype=np.float32).reshape(6), [c * DRIVE_JOINT_CLOSED, c]])
 
 
 def policy_image(image: np.ndarray) -> np.ndarray:
