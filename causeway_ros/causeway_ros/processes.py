@@ -25,8 +25,11 @@ def executable(package: str, name: str) -> Path:
     return path
 
 
-def ros_args(params: dict[str, object]) -> list[str]:
+def ros_args(params: dict[str, object], params_file: Path | None = None) -> list[str]:
+    """``--ros-args [--params-file F] -p k:=v ...`` (overrides after the file, as in launch)."""
     args: list[str] = ["--ros-args"]
+    if params_file is not None:
+        args += ["--params-file", str(params_file)]
     for key, value in params.items():
         if isinstance(value, bool):
             text = "true" if value else "false"
@@ -70,8 +73,9 @@ class NodeProcess:
         return self.proc.poll()
 
 
-def node(package: str, exe: str, params: dict[str, object], log_dir: Path, env=None) -> NodeProcess:
-    argv = [str(executable(package, exe)), *ros_args(params)]
+def node(package: str, exe: str, params: dict[str, object], log_dir: Path, env=None,
+         params_file: Path | None = None, cli_args: list[str] | None = None) -> NodeProcess:
+    argv = [str(executable(package, exe)), *(cli_args or []), *ros_args(params, params_file)]
     return NodeProcess(exe, argv, log_dir / f"{exe}.log", env=dict(env or os.environ))
 
 

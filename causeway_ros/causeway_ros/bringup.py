@@ -1,0 +1,126 @@
+"""``causeway bringup``: start the stack as separate processes (what the launch files start).
+
+    causeway bringup --sim --policy checkpoints/sim/flow [--task plate --init-index 0 --seed 0]
+                     [--method causeway|bare] [--no-record] [--instruction "..."] [--duration S]
+
+Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, ``causeway_ros
+recorder`` (unless --no-record), each with the parameters the launch files pass. Logs and the
+MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops everything cleanly (SIGINT first, so
+the bag is finalised) and writes ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from causeway_core.paths import REPO_ROOT, config_file, runs_dir
+from causeway_ros.processes import NodeProcess, node, stop_all, wait_alive
+
+
+def new_run_dir(name: str) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    path = runs_dir() / f"{stamp}-{name}"
+    suffix = 1
+    while path.exists():
+        suffix += 1
+        path = runs_dir() / f"{stamp}-{name}-{suffix}"
+    path.mkdir(parents=True)
+    return path
+
+
+def git_revision() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True,
+                              timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+@dataclass
+class StackSpec:
+    """What to start; one place for the parameters both bringup and the demo pass."""
+
+    policy: Path
+    run_dir: Path
+    sim: bool = True
+    method: str = "causeway"
+    task: str = "plate"
+    init_index: int = 0
+    seed: int = 0
+    device: str = "cpu"
+    record: bool = True
+    instruction: str = ""
+    extra_policy_params: dict = field(default_factory=dict)
+
+    def nodes(self, env: dict[str, str] | None = None) -> list[NodeProcess]:
+        env = dict(env or os.environ)
+        logs = self.run_dir / "logs"
+        out: list[NodeProcess] = []
+        if self.sim:
+            out.append(node("sim_bridge", "sim_node",
+                            {"task": self.task, "init_index": self.init_index, "seed": self.seed}, logs, env))
+        policy_params = {
+            "policy": str(self.policy), "method": self.method, "device": self.device,
+            "initial_instruction": self.instruction, "use_sim_time": self.sim, **self.extra_policy_params,
+        }
+        out.append(node("causeway_ros", "policy_node", policy_params, logs, env,
+                        params_file=config_file("policy_node.yaml")))
+        if self.record:
+            run_parameters = json.dumps({**policy_params, "task": self.task, "init_index": self.init_index,
+                                         "seed": self.seed, "sim": self.sim})
+            out.append(node("causeway_ros", "recorder", {"use_sim_time": self.sim}, logs, env, cli_args=[
+                "--bag-dir", str(self.run_dir / "bag"), "--policy-checkpoint", str(self.policy),
+                "--run-parameters", run_parameters]))
+        return out
+
+
+def write_summary(run_dir: Path, spec: StackSpec, extra: dict) -> Path:
+    summary = {
+        "policy": str(spec.policy), "method": spec.method, "sim": spec.sim, "task": spec.task,
+        "init_index": spec.init_index, "seed": spec.seed, "git_revision": git_revision(), **extra,
+    }
+    path = run_dir / "summary.json"
+    path.write_text(json.dumps(summary, indent=2, default=str))
+    return path
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="causeway bringup", description=__doc__.splitlines()[0])
+    parser.add_argument("--sim", action="store_true", help="start the MuJoCo sim_node too")
+    parser.add_argument("--policy", required=True, type=Path, help="policy bundle folder")
+    parser.add_argument("--method", default="causeway", choices=["causeway", "bare"])
+    parser.add_argument("--task", default="plate", help="sim scene layout task")
+    parser.add_argument("--init-index", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--no-record", action="store_true")
+    parser.add_argument("--instruction", default="", help="initial instruction")
+    parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
+    parser.add_argument("--name", default="bringup")
+    args = parser.parse_args(argv)
+    run_dir = new_run_dir(args.name)
+    spec = StackSpec(policy=args.policy.resolve(), run_dir=run_dir, sim=args.sim, method=args.method,
+                     task=args.task, init_index=args.init_index, seed=args.seed, device=args.device,
+                     record=not args.no_record, instruction=args.instruction)
+    nodes = [n.start() for n in spec.nodes()]
+    print(f"causeway bringup: {', '.join(n.name for n in nodes)} started; logs in {run_dir}/logs")
+    t0 = time.monotonic()
+    dead: list[str] = []
+    try:
+        while not dead and (args.duration <= 0 or time.monotonic() - t0 < args.duration):
+            dead = wait_alive(nodes, 0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        stop_all(nodes)
+    if dead:
+        print(f"causeway bringup: {dead} exited early; see {run_dir}/logs")
+    write_summary(run_dir, spec, {"wall_s": time.monotonic() - t0, "exited_early": dead})
+    print(f"causeway bringup: run files in {run_dir}")
+    return 1 if dead else 0
