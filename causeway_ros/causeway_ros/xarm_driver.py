@@ -1,0 +1,251 @@
+"""``ros2 run causeway_ros xarm_driver``: the xArm 6 + xArm Gripper over xarm-python-sdk, for robots
+without xarm_ros2 (DESIGN.md §4; issue 7).
+
+It consumes the topics xarm_ros2's ros2_control controllers would —
+``/xarm6_traj_controller/joint_trajectory`` (joint1…joint6, rad) and
+``/xarm_gripper_traj_controller/joint_trajectory`` (drive_joint, 0 open … 0.85 closed) — with
+JointTrajectoryController semantics, streams the arm in servo mode (mode 1,
+``set_servo_angle_j(…, is_radian=True)``) at ``servo_rate_hz`` with interpolation, drives the
+gripper (``set_gripper_position`` in pulses: drive_joint 0 rad → 850 open, 0.85 rad → 0 closed)
+at ``gripper_rate_hz`` and only on change, and publishes ``/joint_states`` (sensor-data QoS)
+from ``get_servo_angle`` / ``get_gripper_position`` at ``joint_state_rate_hz``.
+
+Stops: empty trajectory → hold (stop streaming; the arm stays at its last servo target); no
+trajectory for ``stale_command_ms`` while moving → hold; a non-zero SDK return code, an SDK
+exception or a controller error → ``set_state(4)`` and no more motion until restarted. Targets never
+leave the joint limits (robot.yaml minus safety.yaml's margin) nor exceed
+``max_joint_velocity_rad_s / servo_rate_hz`` per tick (safety.yaml). SIGINT/SIGTERM: streaming stops,
+then ``set_mode(0)``, ``set_state(4)``, disconnect.
+
+The mechanics live in :mod:`causeway_ros.xarm_driver_core` (no ROS); this node is the shell:
+parameters, topics and the two timing threads (servo + joint states; gripper). Parameter defaults
+come from hardware_config/config/xarm_driver.yaml; ``--params-file``/``-p`` override them.
+``api_factory`` makes the SDK class injectable (tests pass the recording double
+``causeway_ros.xarm_api_double:RecordingXArmAPI``); production runs ``xarm.wrapper:XArmAPI``.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from causeway_ros.xarm_driver_core import (
+    ARM_JOINTS,
+    GRIPPER_JOINT,
+    JointLimits,
+    SdkFault,
+    XArmDriverConfig,
+    XArmDriverCore,
+)
+
+NODE_NAME = "xarm_driver"
+ARM_TOPIC = "/xarm6_traj_controller/joint_trajectory"
+GRIPPER_TOPIC = "/xarm_gripper_traj_controller/joint_trajectory"
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+PARAMETER_DESCRIPTIONS: dict[str, str] = {
+    "robot_ip": "IP address of the xArm control box",
+    "api_factory": "'module:Class' of the SDK API (production xarm.wrapper:XArmAPI; tests inject a double)",
+    "servo_rate_hz": "rate of set_servo_angle_j targets while a trajectory runs (Hz)",
+    "joint_state_rate_hz": "rate of /joint_states from get_servo_angle (Hz)",
+    "gripper_rate_hz": "rate of gripper reads and (changed) set_gripper_position targets (Hz)",
+    "stale_command_ms": "hold when no trajectory arrived for this long while moving (ms)",
+    "enable_gripper": "drive the xArm Gripper (false: arm only; drive_joint reported open)",
+    "gripper_speed_rpm": "xArm Gripper speed passed to set_gripper_speed / set_gripper_position (r/min)",
+    "gripper_deadband_pulse": "send a new gripper target only when it moved by at least this (pulses)",
+    "startup_timeout_s": "time for the arm to report ready after set_mode(1), set_state(0) (s)",
+}
+
+
+def yaml_defaults(path=None) -> dict[str, Any]:
+    """The ``xarm_driver.ros__parameters`` mapping of hardware_config/config/xarm_driver.yaml."""
+    from causeway_core.paths import config_file
+
+    path = path or config_file("xarm_driver.yaml")
+    data = yaml.safe_load(open(path).read())
+    try:
+        params = data[NODE_NAME]["ros__parameters"]
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{path}: expected {NODE_NAME}: ros__parameters: {{...}}") from exc
+    unknown = sorted(set(params) - set(PARAMETER_DESCRIPTIONS))
+    missing = sorted(set(PARAMETER_DESCRIPTIONS) - set(params))
+    if unknown or missing:
+        raise ValueError(f"{path}: unknown parameters {unknown}, missing {missing}")
+    return params
+
+
+def trajectory_points(msg: JointTrajectory) -> list[tuple[list[float], float]]:
+    """(positions, time_from_start in s) per point; ``header.stamp`` is ignored: times count from receipt."""
+    return [
+        (list(pt.positions), float(pt.time_from_start.sec) + 1e-9 * float(pt.time_from_start.nanosec))
+        for pt in msg.points
+    ]
+
+
+class XArmDriverNode(Node):
+    """The ROS shell around :class:`XArmDriverCore` (threads: servo + joint states, gripper)."""
+
+    def __init__(self, api_factory=None) -> None:
+        super().__init__(NODE_NAME)
+        defaults = yaml_defaults()
+        for name, text in PARAMETER_DESCRIPTIONS.items():
+            self.declare_parameter(name, defaults[name], ParameterDescriptor(description=text))
+        p = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.config = XArmDriverConfig(
+            robot_ip=str(p("robot_ip")),
+            api_factory=str(p("api_factory")),
+            servo_rate_hz=float(p("servo_rate_hz")),
+            joint_state_rate_hz=float(p("joint_state_rate_hz")),
+            gripper_rate_hz=float(p("gripper_rate_hz")),
+            stale_command_s=float(p("stale_command_ms")) / 1000.0,
+            enable_gripper=bool(p("enable_gripper")),
+            gripper_speed_rpm=float(p("gripper_speed_rpm")),
+            gripper_deadband_pulse=float(p("gripper_deadband_pulse")),
+            startup_timeout_s=float(p("startup_timeout_s")),
+        )
+        log = self.get_logger()
+        levels = {"info": log.info, "warn": log.warning, "error": log.error}
+        self.core = XArmDriverCore(
+            self.config, JointLimits.from_config_files(), api_factory=api_factory,
+            log=lambda level, msg: levels[level](msg),
+        )
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.create_subscription(JointTrajectory, ARM_TOPIC, self._on_arm, COMMAND_QOS)
+        self.create_subscription(JointTrajectory, GRIPPER_TOPIC, self._on_gripper, COMMAND_QOS)
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.servo_ticks = 0
+        self.servo_overruns = 0
+        self._t_started: float | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def start(self) -> None:
+        self.core.start()
+        self._t_started = time.monotonic()
+        self._threads = [
+            threading.Thread(target=self._servo_loop, name="xarm-servo", daemon=True),
+            threading.Thread(target=self._gripper_loop, name="xarm-gripper", daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
+        self._publish_joint_state()
+        self.get_logger().info(
+            f"streaming at {self.config.servo_rate_hz:g} Hz (≤ {self.core.arm.max_step_per_tick_rad:.4f} rad/tick), "
+            f"/joint_states at {self.config.joint_state_rate_hz:g} Hz, gripper at {self.config.gripper_rate_hz:g} Hz, "
+            f"stale after {self.config.stale_command_s * 1000:.0f} ms"
+        )
+
+    def close(self) -> None:
+        """Stop the threads, then release the arm (mode 0, state 4, disconnect)."""
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        if self._t_started is not None:
+            elapsed = time.monotonic() - self._t_started
+            self.get_logger().info(
+                f"ran {elapsed:.1f} s: {self.servo_ticks} servo ticks, {self.core.servo_commands} servo targets, "
+                f"{self.core.limited_steps} step-limited, {self.servo_overruns} overruns"
+            )
+        self.core.shutdown()
+
+    # ------------------------------------------------------------------ ROS inputs
+
+    def _on_arm(self, msg: JointTrajectory) -> None:
+        self.core.on_arm_trajectory(list(msg.joint_names), trajectory_points(msg), time.monotonic())
+
+    def _on_gripper(self, msg: JointTrajectory) -> None:
+        self.core.on_gripper_trajectory(list(msg.joint_names), trajectory_points(msg), time.monotonic())
+
+    # ------------------------------------------------------------------ threads
+
+    def _servo_loop(self) -> None:
+        """Fixed-rate servo ticks (absolute schedule; a late tick is run at once, a lost one skipped)."""
+        dt = 1.0 / self.config.servo_rate_hz
+        js_dt = 1.0 / self.config.joint_state_rate_hz
+        next_tick = time.monotonic()
+        next_js = next_tick + js_dt
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now < next_tick:
+                self._stop.wait(next_tick - now)
+                continue
+            self.core.servo_tick(now)
+            self.servo_ticks += 1
+            if now >= next_js:
+                self._publish_joint_state()
+                next_js += js_dt
+                if next_js < now:
+                    next_js = now + js_dt
+            next_tick += dt
+            if next_tick < time.monotonic() - dt:
+                self.servo_overruns += 1
+                next_tick = time.monotonic()
+
+    def _gripper_loop(self) -> None:
+        dt = 1.0 / self.config.gripper_rate_hz
+        next_tick = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now < next_tick:
+                self._stop.wait(next_tick - now)
+                continue
+            self.core.gripper_tick(now)
+            next_tick = max(next_tick + dt, time.monotonic())
+
+    def _publish_joint_state(self) -> None:
+        reading = self.core.read_joints()
+        if reading is None:
+            return
+        msg = JointState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.name = [*ARM_JOINTS, GRIPPER_JOINT]
+        msg.position = [float(v) for v in reading.arm] + [float(reading.drive_joint)]
+        self.joint_pub.publish(msg)
+
+
+def main(argv: list[str] | None = None) -> int:
+    full = sys.argv if argv is None else [NODE_NAME, *argv]
+    rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
+    stop: dict[str, int | None] = {"signal": None}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    code = 0
+    try:
+        node = XArmDriverNode()
+        node.start()
+        while rclpy.ok() and stop["signal"] is None:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (SdkFault, ValueError, FileNotFoundError) as exc:
+        (node.get_logger().error if node else print)(f"xarm_driver: {exc}")
+        code = 1
+    finally:
+        if node is not None:
+            node.close()
+            if stop["signal"] is not None:
+                node.get_logger().info(f"stopped ({signal.Signals(stop['signal']).name})")
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,669 @@
+"""The xarm_driver's mechanics without ROS: JointTrajectoryController semantics, servo streaming, the
+gripper mapping and the stop rules (DESIGN.md §4: the driver consumes the same JointTrajectory
+topics as xarm_ros2's ros2_control controllers, for robots without xarm_ros2).
+
+Pieces, each usable and testable alone:
+
+* :class:`TrajectoryChannel` — one controller's JointTrajectoryController (JTC) semantics: a
+  trajectory's ``time_from_start`` is measured from its receipt; positions are interpolated
+  linearly between points (JTC with positions only), starting from the channel's current
+  setpoint; a newer trajectory replaces the old one; an empty trajectory (no points) means stop and
+  hold; a trajectory that is still running but has not been refreshed for ``stale_command_s`` is
+  abandoned (hold) — the producer died or stalled.
+* :class:`ArmServoStreamer` — per servo tick, the target sent with ``set_servo_angle_j`` (rad),
+  rate-limited to ``max_step_per_tick_rad`` per joint (the whole step vector scaled, so the joint
+  space path keeps its direction) and kept inside the joint limits minus the safety margin; while
+  holding it returns nothing: the arm stays at its last servo target.
+* gripper mapping (xArm Gripper, SDK ``set_gripper_position`` pulses): drive_joint 0 rad (open)
+  ↔ 850 pulses, 0.85 rad (closed) ↔ 0 pulses, linear: ``pulse = 850 − 1000·drive_joint`` — the
+  same conversion xarm_ros2's xarm_driver uses (``|max_pos − 1000·position|`` with max_pos 850).
+* :class:`XArmDriverCore` — the SDK session: start-up sequence (clean error/warn, motion_enable,
+  set_mode(1), set_state(0)), checked calls (a non-zero return code or an exception is a fault →
+  ``set_state(4)``), controller errors reported by the SDK's error/warn callback, the joint-state
+  read-back, and shutdown (``set_mode(0)``, ``set_state(4)``, disconnect).
+
+SI units throughout (rad, s); the SDK boundary is radians for joints (``is_radian=True``) and
+pulses for the gripper. Times are ``time.monotonic()`` seconds unless a caller passes its own.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
+GRIPPER_JOINT = "drive_joint"
+DRIVE_JOINT_OPEN_RAD = 0.0
+DRIVE_JOINT_CLOSED_RAD = 0.85
+GRIPPER_OPEN_PULSE = 850.0  # xArm Gripper: 850 = fully open
+GRIPPER_CLOSED_PULSE = 0.0  # ... 0 = closed (the SDK accepts down to -10)
+PULSES_PER_RAD = (GRIPPER_OPEN_PULSE - GRIPPER_CLOSED_PULSE) / (DRIVE_JOINT_CLOSED_RAD - DRIVE_JOINT_OPEN_RAD)  # 1000
+
+
+def drive_joint_to_pulse(drive_joint_rad: float) -> float:
+    """SDK gripper target (pulses) for a drive_joint angle (rad): 0 rad → 850 (open), 0.85 rad → 0 (closed)."""
+    if not math.isfinite(drive_joint_rad):
+        raise ValueError(f"drive_joint must be finite, got {drive_joint_rad}")
+    clipped = min(max(float(drive_joint_rad), DRIVE_JOINT_OPEN_RAD), DRIVE_JOINT_CLOSED_RAD)
+    return round(GRIPPER_OPEN_PULSE - PULSES_PER_RAD * (clipped - DRIVE_JOINT_OPEN_RAD), 3)
+
+
+def pulse_to_drive_joint(pulse: float) -> float:
+    """drive_joint (rad, clipped to [0, 0.85]) from the SDK's gripper position (pulses)."""
+    if not math.isfinite(pulse):
+        raise ValueError(f"gripper pulse must be finite, got {pulse}")
+    rad = DRIVE_JOINT_OPEN_RAD + (GRIPPER_OPEN_PULSE - float(pulse)) / PULSES_PER_RAD
+    return min(max(rad, DRIVE_JOINT_OPEN_RAD), DRIVE_JOINT_CLOSED_RAD)
+
+
+# ---------------------------------------------------------------------------------------- config
+
+
+@dataclass(frozen=True)
+class XArmDriverConfig:
+    """The driver's settings (hardware_config/config/xarm_driver.yaml; node parameters override)."""
+
+    robot_ip: str
+    api_factory: str = "xarm.wrapper:XArmAPI"
+    servo_rate_hz: float = 100.0
+    joint_state_rate_hz: float = 50.0
+    gripper_rate_hz: float = 10.0
+    stale_command_s: float = 0.5
+    enable_gripper: bool = True
+    gripper_speed_rpm: float = 2000.0
+    gripper_deadband_pulse: float = 5.0
+    startup_timeout_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot_ip, str) or not self.robot_ip:
+            raise ValueError("xarm_driver.robot_ip must be a non-empty string (the arm's IP address)")
+        if not isinstance(self.api_factory, str) or ":" not in self.api_factory:
+            raise ValueError(f"xarm_driver.api_factory must be 'module:Class', got {self.api_factory!r}")
+        for name in ("servo_rate_hz", "joint_state_rate_hz", "gripper_rate_hz", "stale_command_s",
+                     "gripper_speed_rpm", "startup_timeout_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"xarm_driver.{name} must be a finite number > 0, got {v!r}")
+        v = self.gripper_deadband_pulse
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ValueError(f"xarm_driver.gripper_deadband_pulse must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Streamable joint range (rad): URDF limits of robot.yaml shrunk by safety.yaml's margin, and the
+    per-tick step = safety.yaml's max_joint_velocity_rad_s / servo rate."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    max_velocity_rad_s: float
+
+    def __post_init__(self) -> None:
+        if self.lower.shape != (6,) or self.upper.shape != (6,) or np.any(self.lower >= self.upper):
+            raise ValueError("joint limits must be 6 pairs with lower < upper (after the margin)")
+        if not (math.isfinite(self.max_velocity_rad_s) and self.max_velocity_rad_s > 0):
+            raise ValueError(f"max joint velocity must be > 0, got {self.max_velocity_rad_s}")
+
+    @classmethod
+    def from_config_files(cls, robot_yaml=None, safety_yaml=None) -> "JointLimits":
+        from causeway_core.paths import config_file
+        from causeway_core.safety import SafetyConfig
+
+        robot_path = robot_yaml or config_file("robot.yaml")
+        robot = yaml.safe_load(open(robot_path).read())
+        joints = {j["name"]: j for j in robot["arm"]["joints"]}
+        missing = [n for n in ARM_JOINTS if n not in joints]
+        if missing:
+            raise ValueError(f"{robot_path}: arm.joints lacks {missing}")
+        safety = SafetyConfig.load(safety_yaml)
+        margin = safety.joint_limit_margin_rad
+        lower = np.array([float(joints[n]["lower"]) for n in ARM_JOINTS]) + margin
+        upper = np.array([float(joints[n]["upper"]) for n in ARM_JOINTS]) - margin
+        return cls(lower, upper, float(safety.max_joint_velocity_rad_s))
+
+
+# ---------------------------------------------------------------------------------------- JTC
+
+
+class TrajectoryRejected(ValueError):
+    """A trajectory message that cannot be followed (names, sizes, times or values)."""
+
+
+@dataclass
+class _ActiveTrajectory:
+    t_receipt: float
+    knot_times: np.ndarray  # (K,) s from receipt, strictly increasing, knot_times[0] == 0
+    knot_positions: np.ndarray  # (K, n)
+
+    @property
+    def t_end(self) -> float:
+        return self.t_receipt + float(self.knot_times[-1])
+
+    def sample(self, now: float) -> np.ndarray:
+        s = now - self.t_receipt
+        times, pos = self.knot_times, self.knot_positions
+        if s <= times[0]:
+            return pos[0].copy()
+        if s >= times[-1]:
+            return pos[-1].copy()
+        i = int(np.searchsorted(times, s, side="right")) - 1
+        w = (s - times[i]) / (times[i + 1] - times[i])
+        return (1.0 - w) * pos[i] + w * pos[i + 1]
+
+
+class TrajectoryChannel:
+    """JointTrajectoryController semantics for one set of joints (positions only, linear interpolation).
+
+    ``accept`` takes a trajectory (joint names in any order, points as (positions, time_from_start))
+    received at ``now``; the motion starts from ``start`` (the current setpoint) and reaches point k
+    at ``now + time_from_start[k]``. ``sample(now)`` is the setpoint at ``now``, or ``None`` while
+    holding. ``hold_reason`` says why it holds ("empty_trajectory", "stale_commands",
+    "rejected_trajectory", "idle" before the first trajectory).
+    """
+
+    def __init__(self, joint_names: Sequence[str], lower=None, upper=None, stale_command_s: float = 0.5):
+        self.joint_names = tuple(joint_names)
+        n = len(self.joint_names)
+        self.lower = np.full(n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
+        self.upper = np.full(n, np.inf) if upper is None else np.asarray(upper, dtype=float)
+        if self.lower.shape != (n,) or self.upper.shape != (n,):
+            raise ValueError(f"limits must have {n} entries")
+        if not (stale_command_s > 0):
+            raise ValueError(f"stale_command_s must be > 0, got {stale_command_s}")
+        self.stale_command_s = float(stale_command_s)
+        self._active: _ActiveTrajectory | None = None
+        self.hold_reason: str | None = "idle"
+        self.last_receipt: float | None = None
+
+    @property
+    def active(self) -> bool:
+        return self._active is not None
+
+    def hold(self, reason: str) -> None:
+        self._active = None
+        self.hold_reason = reason
+
+    def accept(self, joint_names: Sequence[str], points: Sequence[tuple[Sequence[float], float]],
+               now: float, start: Sequence[float]) -> None:
+        """Replace the current trajectory (or hold on an empty one). Raises TrajectoryRejected (and holds)."""
+        self.last_receipt = now
+        if len(points) == 0:
+            self.hold("empty_trajectory")
+            return
+        try:
+            order = self._order(joint_names)
+            times, positions = [0.0], [np.asarray(start, dtype=float).reshape(-1)]
+            if positions[0].shape != (len(self.joint_names),) or not np.all(np.isfinite(positions[0])):
+                raise ValueError(f"start setpoint must be {len(self.joint_names)} finite values")
+            for k, (pos, t) in enumerate(points):
+                pos = np.asarray(pos, dtype=float).reshape(-1)
+                if pos.shape != (len(order),):
+                    raise TrajectoryRejected(f"point {k} has {pos.size} positions for {len(order)} joint names")
+                if not np.all(np.isfinite(pos)):
+                    raise TrajectoryRejected(f"point {k} has non-finite positions {pos.tolist()}")
+                if not (math.isfinite(t) and t >= 0):
+                    raise TrajectoryRejected(f"point {k} time_from_start {t} must be finite and >= 0")
+                if t <= times[-1] and not (k == 0 and t == 0.0):
+                    raise TrajectoryRejected(f"time_from_start must increase strictly (point {k}: {t} s)")
+                ordered = pos[order]
+                bad = np.flatnonzero((ordered < self.lower) | (ordered > self.upper))
+                if bad.size:
+                    j = int(bad[0])
+                    raise TrajectoryRejected(
+                        f"point {k}: {self.joint_names[j]} = {ordered[j]:.4f} rad outside "
+                        f"[{self.lower[j]:.4f}, {self.upper[j]:.4f}] (limits minus margin)"
+                    )
+                if k == 0 and t == 0.0:
+                    positions[0] = ordered  # first point at t=0: that is the setpoint now
+                else:
+                    times.append(float(t))
+                    positions.append(ordered)
+        except TrajectoryRejected:
+            self.hold("rejected_trajectory")
+            raise
+        self._active = _ActiveTrajectory(now, np.array(times), np.stack(positions))
+        self.hold_reason = None
+
+    def _order(self, joint_names: Sequence[str]) -> np.ndarray:
+        names = list(joint_names)
+        if len(set(names)) != len(names):
+            raise TrajectoryRejected(f"duplicate joint names {names}")
+        if set(names) != set(self.joint_names):
+            raise TrajectoryRejected(f"joint names {names} must be exactly {list(self.joint_names)}")
+        return np.array([names.index(j) for j in self.joint_names])
+
+    def sample(self, now: float) -> np.ndarray | None:
+        """Setpoint at ``now`` (None while holding); abandons a running trajectory gone stale."""
+        active = self._active
+        if active is None:
+            return None
+        if self.last_receipt is not None and now - self.last_receipt > self.stale_command_s:
+            self.hold("stale_commands")  # still active = still moving (finished motions go idle)
+            return None
+        return active.sample(now)
+
+    def finished(self, now: float) -> bool:
+        return self._active is None or now >= self._active.t_end
+
+
+# ---------------------------------------------------------------------------------------- arm
+
+
+@dataclass(frozen=True)
+class ServoCommand:
+    target: np.ndarray  # (6,) rad, what set_servo_angle_j receives
+    limited: bool  # the per-tick step limit shortened this step
+
+
+REACHED_TOLERANCE_RAD = 1e-9
+
+
+class ArmServoStreamer:
+    """What the arm receives each servo tick (Sec. DESIGN §4 ``xarm_driver``): JTC setpoint, step-limited."""
+
+    def __init__(self, limits: JointLimits, servo_rate_hz: float, stale_command_s: float, q_initial):
+        self.limits = limits
+        self.max_step_per_tick_rad = limits.max_velocity_rad_s / float(servo_rate_hz)
+        self.channel = TrajectoryChannel(ARM_JOINTS, limits.lower, limits.upper, stale_command_s)
+        q0 = np.asarray(q_initial, dtype=float).reshape(-1)
+        if q0.shape != (6,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"initial joint positions must be 6 finite values, got {q0}")
+        self.setpoint = q0.copy()  # last target streamed (or the measured start)
+
+    def on_trajectory(self, joint_names, points, now: float) -> None:
+        """Hand a received arm trajectory to the JTC channel (raises TrajectoryRejected → hold)."""
+        self.channel.accept(joint_names, points, now, start=self.setpoint)
+
+    def tick(self, now: float) -> ServoCommand | None:
+        """The next servo target, or None: hold (stop streaming; the arm stays at its last target)."""
+        desired = self.channel.sample(now)
+        if desired is None:
+            return None
+        step = desired - self.setpoint
+        largest = float(np.max(np.abs(step)))
+        if largest <= REACHED_TOLERANCE_RAD and self.channel.finished(now):
+            self.channel.hold("idle")  # reached the end: nothing new to stream
+            return None
+        limited = largest > self.max_step_per_tick_rad
+        if limited:
+            step = step * (self.max_step_per_tick_rad / largest)
+        target = np.clip(self.setpoint + step, self.limits.lower, self.limits.upper)
+        # The clip can only lengthen a step when the setpoint itself lies outside the range (an arm
+        # started inside the margin band): limit again, so the arm creeps back in at the step limit.
+        back = target - self.setpoint
+        if float(np.max(np.abs(back))) > self.max_step_per_tick_rad:
+            target = self.setpoint + back * (self.max_step_per_tick_rad / float(np.max(np.abs(back))))
+            limited = True
+        self.setpoint = target
+        return ServoCommand(target.copy(), limited)
+
+
+# ---------------------------------------------------------------------------------------- gripper
+
+
+class GripperCommander:
+    """Gripper targets (SDK pulses) at the gripper rate, sent only when they change by the deadband.
+
+    JTC semantics on drive_joint; an empty (or stale) trajectory holds the gripper where it is
+    measured, by commanding that position once.
+    """
+
+    def __init__(self, stale_command_s: float, deadband_pulse: float):
+        self.channel = TrajectoryChannel(
+            (GRIPPER_JOINT,), [DRIVE_JOINT_OPEN_RAD], [DRIVE_JOINT_CLOSED_RAD], stale_command_s
+        )
+        self.deadband_pulse = float(deadband_pulse)
+        self.setpoint = np.array([DRIVE_JOINT_OPEN_RAD])
+        self.last_sent_pulse: float | None = None
+        self._hold_sent_for: str | None = None
+
+    def on_trajectory(self, joint_names, points, now: float, measured_drive_joint: float | None) -> None:
+        if measured_drive_joint is not None and not self.channel.active:
+            self.setpoint = np.array([measured_drive_joint])
+        self.channel.accept(joint_names, points, now, start=self.setpoint)
+        self._hold_sent_for = None
+
+    def tick(self, now: float, measured_pulse: float | None) -> float | None:
+        """Pulse target to send now, or None (nothing new)."""
+        desired = self.channel.sample(now)
+        if desired is None:
+            reason = self.channel.hold_reason
+            if reason in ("empty_trajectory", "stale_commands", "rejected_trajectory") and measured_pulse is not None \
+                    and self._hold_sent_for != reason:
+                self._hold_sent_for = reason
+                if self.last_sent_pulse is not None and abs(self.last_sent_pulse - measured_pulse) > self.deadband_pulse:
+                    self.setpoint = np.array([pulse_to_drive_joint(measured_pulse)])
+                    self.last_sent_pulse = float(measured_pulse)
+                    return float(measured_pulse)
+            return None
+        self.setpoint = desired
+        pulse = drive_joint_to_pulse(float(desired[0]))
+        if self.channel.finished(now) and self.last_sent_pulse == pulse:
+            self.channel.hold("idle")  # final target sent: nothing new
+            return None
+        if self.last_sent_pulse is None or abs(pulse - self.last_sent_pulse) >= self.deadband_pulse \
+                or (self.channel.finished(now) and pulse != self.last_sent_pulse):
+            self.last_sent_pulse = pulse
+            return pulse
+        return None
+
+
+# ---------------------------------------------------------------------------------------- SDK session
+
+
+class SdkFault(RuntimeError):
+    """The arm reported an error (non-zero return code, controller error, or an SDK exception)."""
+
+
+def load_api_factory(spec: str) -> Callable[..., Any]:
+    """``"module:Attr"`` → the callable (production: ``xarm.wrapper:XArmAPI``)."""
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"api_factory must be 'module:Class', got {spec!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"api_factory {spec!r}: cannot import {module_name}: {exc}") from exc
+    try:
+        return getattr(module, attr)
+    except AttributeError as exc:
+        raise ValueError(f"api_factory {spec!r}: {module_name} has no {attr}") from exc
+
+
+@dataclass
+class JointReading:
+    arm: np.ndarray  # (6,) rad
+    drive_joint: float  # rad
+    t: float  # when the arm angles were read
+
+
+@dataclass
+class FaultRecord:
+    cause: str
+    detail: str
+    t: float
+
+
+class XArmDriverCore:
+    """The arm session: start-up, servo and gripper ticks, joint read-back, faults, shutdown.
+
+    Thread model (what the node does): one thread calls :meth:`servo_tick` at the servo rate and
+    :meth:`read_joints` at the joint-state rate; another calls :meth:`gripper_tick`; ROS callbacks
+    call :meth:`on_arm_trajectory` / :meth:`on_gripper_trajectory`. One lock guards the state;
+    the SDK serialises its own socket.
+
+    Fault rule: a non-zero return code from any SDK call, an exception from the SDK, or a non-zero
+    controller ``error_code`` from the SDK's error/warn callback stops the arm with
+    ``set_state(4)`` once and stops all streaming for good (restart the driver after clearing the
+    cause). Controller warnings alone are logged, not stopped on.
+    """
+
+    def __init__(self, config: XArmDriverConfig, limits: JointLimits, api_factory: Callable[..., Any] | None = None,
+                 log: Callable[[str, str], None] | None = None, clock: Callable[[], float] | None = None):
+        self.config = config
+        self.limits = limits
+        self._factory = api_factory or load_api_factory(config.api_factory)
+        self._log = log or (lambda level, msg: None)
+        self.clock = clock or time.monotonic
+        self._lock = threading.RLock()
+        self.api: Any = None
+        self.arm: ArmServoStreamer | None = None
+        self.gripper = GripperCommander(config.stale_command_s, config.gripper_deadband_pulse)
+        self.fault: FaultRecord | None = None
+        self._pending_controller_error: tuple[int, int] | None = None
+        self._reported: set[str] = set()
+        self.reading: JointReading | None = None
+        self.gripper_pulse: float | None = None
+        self.servo_commands = 0
+        self.limited_steps = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ logging
+
+    def _once(self, key: str, level: str, msg: str) -> None:
+        if key not in self._reported:
+            self._reported.add(key)
+            self._log(level, msg)
+
+    # ------------------------------------------------------------------ checked SDK calls
+
+    def _call(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        """Call ``api.<name>``; a non-zero code (int, or first item of a tuple) or an exception → SdkFault."""
+        try:
+            ret = getattr(self.api, name)(*args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - any SDK failure is a fault
+            raise SdkFault(f"{name} raised {type(exc).__name__}: {exc}") from exc
+        code = ret[0] if isinstance(ret, (tuple, list)) else ret
+        if isinstance(code, bool) or not isinstance(code, int):
+            return ret
+        if code != 0:
+            raise SdkFault(f"{name} returned code {code}")
+        return ret
+
+    def start(self) -> None:
+        """Connect and enter servo mode: clean_error, clean_warn, motion_enable(True), set_mode(1), set_state(0)."""
+        cfg = self.config
+        self.api = self._factory(cfg.robot_ip, is_radian=True)
+        if not getattr(self.api, "connected", False):
+            raise SdkFault(f"could not connect to the xArm at {cfg.robot_ip}")
+        self.api.register_error_warn_changed_callback(self._on_error_warn)
+        self._call("clean_error")
+        self._call("clean_warn")
+        self._call("motion_enable", enable=True)
+        self._call("set_mode", 1)
+        self._call("set_state", 0)
+        deadline = self.clock() + cfg.startup_timeout_s
+        while True:
+            _, state = self._call("get_state")
+            if state in (1, 2):  # 1 moving, 2 ready; 3 paused, 4 stopped
+                break
+            if self.clock() > deadline:
+                _, (err, warn) = self._call("get_err_warn_code")
+                raise SdkFault(f"xArm did not become ready within {cfg.startup_timeout_s} s "
+                               f"(state {state}, error_code {err}, warn_code {warn})")
+            time.sleep(0.02)
+        q0 = self._read_arm()
+        self.arm = ArmServoStreamer(self.limits, cfg.servo_rate_hz, cfg.stale_command_s, q0)
+        if cfg.enable_gripper:
+            self._call("set_gripper_mode", 0)
+            self._call("set_gripper_enable", True)
+            self._call("set_gripper_speed", cfg.gripper_speed_rpm)
+            _, pulse = self._call("get_gripper_position")
+            self.gripper_pulse = float(pulse)
+            self.gripper.setpoint = np.array([pulse_to_drive_joint(self.gripper_pulse)])
+        self.reading = JointReading(q0, self._drive_joint(), self.clock())
+        self._log("info", f"xArm at {cfg.robot_ip} in servo mode (mode 1, state 0); joints {np.round(q0, 4).tolist()}")
+
+    # ------------------------------------------------------------------ faults
+
+    def _on_error_warn(self, data: Mapping[str, Any]) -> None:
+        """SDK error/warn-changed callback (SDK report thread): only records; the servo tick acts."""
+        try:
+            err, warn = int(data.get("error_code", 0)), int(data.get("warn_code", 0))
+        except (TypeError, ValueError, AttributeError):
+            err, warn = -1, 0
+        self._pending_controller_error = (err, warn)
+
+    def _check_controller_report(self) -> None:
+        pending, self._pending_controller_error = self._pending_controller_error, None
+        if pending is None:
+            return
+        err, warn = pending
+        if err:
+            self.stop_for_fault("controller_error", f"controller error_code {err} (warn_code {warn})")
+        elif warn:
+            self._once(f"warn{warn}", "warn", f"controller warn_code {warn} (not stopping)")
+
+    def stop_for_fault(self, cause: str, detail: str) -> None:
+        """Stop the arm (set_state(4)) once; no more targets are streamed."""
+        with self._lock:
+            if self.fault is not None:
+                return
+            self.fault = FaultRecord(cause, detail, self.clock())
+            if self.arm is not None:
+                self.arm.channel.hold("fault")
+            self.gripper.channel.hold("fault")
+            self._log("error", f"stopping the arm ({cause}): {detail}; set_state(4)")
+            try:
+                code = self.api.set_state(4)
+                if code != 0:
+                    self._log("error", f"set_state(4) returned {code}")
+            except Exception as exc:  # noqa: BLE001 - nothing more can be done from here
+                self._log("error", f"set_state(4) raised {type(exc).__name__}: {exc}")
+
+    def _guarded(self, what: Callable[[], Any]) -> Any:
+        try:
+            return what()
+        except SdkFault as exc:
+            self.stop_for_fault("sdk_error", str(exc))
+            return None
+
+    # ------------------------------------------------------------------ commands in
+
+    def on_arm_trajectory(self, joint_names, points, now: float | None = None) -> str:
+        """Accept an arm JointTrajectory; returns "accepted", "hold" or "rejected: …" (logged once per cause)."""
+        now = self.clock() if now is None else now
+        with self._lock:
+            if self.fault is not None or self.arm is None:
+                return "ignored: " + ("faulted" if self.fault else "not started")
+            try:
+                self.arm.on_trajectory(joint_names, points, now)
+            except TrajectoryRejected as exc:
+                self._once(f"arm_reject:{type(exc).__name__}:{str(exc).split(':')[0]}", "warn",
+                           f"arm trajectory rejected, holding: {exc}")
+                return f"rejected: {exc}"
+            return "hold" if not points else "accepted"
+
+    def on_gripper_trajectory(self, joint_names, points, now: float | None = None) -> str:
+        now = self.clock() if now is None else now
+        with self._lock:
+            if self.fault is not None or not self.config.enable_gripper:
+                return "ignored: " + ("faulted" if self.fault else "gripper disabled")
+            measured = pulse_to_drive_joint(self.gripper_pulse) if self.gripper_pulse is not None else None
+            try:
+                self.gripper.on_trajectory(joint_names, points, now, measured)
+            except TrajectoryRejected as exc:
+                self._once("gripper_reject", "warn", f"gripper trajectory rejected, holding: {exc}")
+                return f"rejected: {exc}"
+            return "hold" if not points else "accepted"
+
+    # ------------------------------------------------------------------ ticks
+
+    def servo_tick(self, now: float | None = None) -> np.ndarray | None:
+        """One servo cycle: the target streamed with set_servo_angle_j(…, is_radian=True), or None."""
+        now = self.clock() if now is None else now
+        self._check_controller_report()
+        with self._lock:
+            if self.fault is not None or self.arm is None:
+                return None
+            reason_before = self.arm.channel.hold_reason
+            command = self.arm.tick(now)
+            if command is None:
+                reason = self.arm.channel.hold_reason
+                if reason == "stale_commands" and reason_before != reason:
+                    self._log("warn", f"no arm trajectory for {self.config.stale_command_s} s while moving: holding")
+                return None
+            if command.limited:
+                self.limited_steps += 1
+                self._once("step_limit", "warn",
+                           f"servo step limited to {self.arm.max_step_per_tick_rad:.4f} rad/tick "
+                           f"({self.limits.max_velocity_rad_s} rad/s)")
+            ok = self._guarded(lambda: self._call("set_servo_angle_j", command.target.tolist(), is_radian=True))
+            if ok is None:
+                return None
+            self.servo_commands += 1
+            return command.target
+
+    def gripper_tick(self, now: float | None = None) -> float | None:
+        """One gripper cycle: read the position, send a changed target (pulses) if any."""
+        if not self.config.enable_gripper:
+            return None
+        now = self.clock() if now is None else now
+        self._check_controller_report()
+        if self.fault is not None:
+            self._read_gripper_quietly()
+            return None
+        got = self._guarded(lambda: self._call("get_gripper_position"))
+        if got is None:
+            return None
+        with self._lock:
+            self.gripper_pulse = float(got[1])
+            if self.fault is not None:
+                return None
+            pulse = self.gripper.tick(now, self.gripper_pulse)
+        if pulse is None:
+            return None
+        sent = self._guarded(lambda: self._call(
+            "set_gripper_position", pulse, wait=False, speed=self.config.gripper_speed_rpm, wait_motion=False))
+        return None if sent is None else pulse
+
+    def _read_gripper_quietly(self) -> None:
+        try:
+            code, pulse = self.api.get_gripper_position()
+            if code == 0 and pulse is not None:
+                self.gripper_pulse = float(pulse)
+        except Exception:  # noqa: BLE001 - already faulted; keep reporting what can be read
+            pass
+
+    def _read_arm(self) -> np.ndarray:
+        _, angles = self._call("get_servo_angle", is_radian=True)
+        q = np.asarray(angles[:6], dtype=float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise SdkFault(f"get_servo_angle returned {angles}")
+        return q
+
+    def _drive_joint(self) -> float:
+        return pulse_to_drive_joint(self.gripper_pulse) if self.gripper_pulse is not None else DRIVE_JOINT_OPEN_RAD
+
+    def read_joints(self, now: float | None = None) -> JointReading | None:
+        """Arm angles (get_servo_angle, rad) + the last gripper reading; after a fault, reads quietly."""
+        now = self.clock() if now is None else now
+        if self.fault is None:
+            q = self._guarded(self._read_arm)
+            if q is None:
+                return None
+        else:
+            try:
+                code, angles = self.api.get_servo_angle(is_radian=True)
+                if code != 0:
+                    return None
+                q = np.asarray(angles[:6], dtype=float)
+            except Exception:  # noqa: BLE001 - faulted already
+                return None
+        self.reading = JointReading(q, self._drive_joint(), now)
+        return self.reading
+
+    # ------------------------------------------------------------------ shutdown
+
+    def shutdown(self) -> None:
+        """set_mode(0), set_state(4), disconnect — each attempted even if an earlier one fails."""
+        with self._lock:
+            if self._closed or self.api is None:
+                return
+            self._closed = True
+            if self.arm is not None:
+                self.arm.channel.hold("shutdown")
+            for name, args in (("set_mode", (0,)), ("set_state", (4,))):
+                try:
+                    code = getattr(self.api, name)(*args)
+                    if code != 0:
+                        self._log("error", f"shutdown: {name}{args} returned {code}")
+                except Exception as exc:  # noqa: BLE001
+                    self._log("error", f"shutdown: {name}{args} raised {type(exc).__name__}: {exc}")
+            try:
+                self.api.release_error_warn_changed_callback(self._on_error_warn)
+            except Exception:  # noqa: BLE001
+                pass
+            try:
+                self.api.disconnect()
+            except Exception as exc:  # noqa: BLE001
+                self._log("error", f"shutdown: disconnect raised {type(exc).__name__}: {exc}")
+            self._log("info", "xArm released: mode 0, state 4, disconnected")
