@@ -1,0 +1,149 @@
+"""The sim VLA policies as LeRobot policies: config checks, heads, write site (Eq. 6), save/load."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+pytestmark = pytest.mark.models
+
+
+def _features(size=32, state_dim=8):
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    inputs = {
+        "observation.images.front": PolicyFeature(FeatureType.VISUAL, (3, size, size)),
+        "observation.images.wrist": PolicyFeature(FeatureType.VISUAL, (3, size, size)),
+        "observation.state": PolicyFeature(FeatureType.STATE, (state_dim,)),
+    }
+    return inputs, {"action": PolicyFeature(FeatureType.ACTION, (7,))}
+
+
+def _small_config(head, **kw):
+    from causeway_core.policies.sim_vla import SimVLAConfig
+
+    inputs, outputs = _features()
+    base = dict(head_type=head, input_features=inputs, output_features=outputs, device="cpu", image_size=32,
+                dim_model=32, dim_action=32, n_heads=4, n_context_layers=1, n_decoder_layers=2, write_layer=1,
+                num_flow_steps=4, num_ddim_steps=3, num_train_timesteps=20)
+    base.update(kw)
+    return SimVLAConfig(**base)
+
+
+def _batch(b=2):
+    torch.manual_seed(0)
+    return {
+        "observation.images.front": torch.rand(b, 3, 32, 32),
+        "observation.images.wrist": torch.rand(b, 3, 32, 32),
+        "observation.state": torch.randn(b, 8),
+        "task": ["press the button", "put the corn in the drawer"][:b],
+        "action": torch.randn(b, 16, 7),
+        "action_is_pad": torch.zeros(b, 16, dtype=torch.bool),
+    }
+
+
+def test_config_is_registered_and_validates():
+    from lerobot.configs import PreTrainedConfig
+
+    from causeway_core.policies.sim_vla import SimVLAConfig
+
+    assert PreTrainedConfig.get_choice_class("causeway_sim_vla") is SimVLAConfig
+    with pytest.raises(ValueError, match="head_type"):
+        _small_config("transformer")
+    with pytest.raises(ValueError, match="n_action_steps"):
+        _small_config("parallel", n_action_steps=20)
+    with pytest.raises(ValueError, match="write_layer"):
+        _small_config("flow", write_layer=2)
+    assert _small_config("parallel").num_decoding_steps == 1
+    assert _small_config("flow").num_decoding_steps == 4
+    assert _small_config("diffusion").num_decoding_steps == 3
+
+
+@pytest.mark.parametrize("head", ["parallel", "flow", "diffusion"])
+def test_head_trains_decodes_and_exposes_write_site(head):
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+    from causeway_core.write.site import DeltaInjection
+
+    policy = SimVLAPolicy(_small_config(head))
+    batch = _batch()
+    policy.train()
+    loss, info = policy.forward(batch)
+    assert torch.isfinite(loss) and info["loss"] > 0
+    loss.backward()
+    site_params = list(policy.get_submodule(policy.write_site().layer_paths[0]).parameters())
+    assert all(p.grad is not None for p in site_params)
+
+    policy.eval()
+    site = policy.write_site()
+    modules = site.resolve(policy)
+    torch.manual_seed(3)
+    bare = policy.predict_action_chunk(batch)
+    assert bare.shape == (2, 16, 7)
+    # δ = 0 written at every decoding step leaves the chunk bit-for-bit unchanged; calls = K
+    with DeltaInjection(modules, site, torch.zeros(policy.hidden_dim)) as inj:
+        torch.manual_seed(3)
+        zero = policy.predict_action_chunk(batch)
+    assert inj.calls == [policy.num_decoding_steps]
+    assert torch.equal(bare, zero)
+    # a non-zero δ changes the decoded chunk (random direction: a constant vector would be removed
+    # by the next LayerNorm's mean subtraction)
+    with DeltaInjection(modules, site, torch.randn(policy.hidden_dim, generator=torch.Generator().manual_seed(0))):
+        torch.manual_seed(3)
+        pushed = policy.predict_action_chunk(batch)
+    assert (pushed - bare).abs().max() > 1e-4
+
+
+def test_language_changes_the_context():
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+
+    policy = SimVLAPolicy(_small_config("parallel")).eval()
+    b = _batch(1)
+    a = policy.predict_action_chunk(b)
+    b["task"] = ["put the bowl on the shelf"]
+    c = policy.predict_action_chunk(b)
+    assert (a - c).abs().max() > 1e-6
+
+
+def test_bad_batches_are_clear_errors():
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+
+    policy = SimVLAPolicy(_small_config("parallel")).eval()
+    b = _batch(2)
+    del b["task"]
+    with pytest.raises(ValueError, match="task"):
+        policy.predict_action_chunk(b)
+    b = _batch(2)
+    b.pop("observation.images.wrist")
+    with pytest.raises(ValueError, match="observation.images.wrist"):
+        policy.predict_action_chunk(b)
+    b = _batch(2)
+    b["task"] = ["press the button"]
+    with pytest.raises(ValueError, match="instructions"):
+        policy.predict_action_chunk(b)
+    b = _batch(2)
+    b["action"] = torch.randn(2, 10, 7)
+    with pytest.raises(ValueError, match="action batch"):
+        policy.forward(b)
+
+
+def test_instruction_encoder_is_the_frozen_minilm(tmp_path):
+    from causeway_core.policies.sim_vla.instruction_encoder import InstructionEncoder
+
+    enc = InstructionEncoder()
+    e = enc.encode(["press the button", "put the corn in the drawer", "press the button"])
+    assert e.shape == (3, 384)
+    assert torch.allclose(e.norm(dim=-1), torch.ones(3), atol=1e-4)
+    assert torch.equal(e[0], e[2])
+    assert (e[0] - e[1]).norm() > 0.1
+    enc.save(tmp_path / "emb.json")
+    other = InstructionEncoder()
+    other.load(tmp_path / "emb.json")
+    assert torch.equal(other.encode(["press the button"])[0], e[0])
+    with pytest.raises(ValueError, match="non-empty"):
+        enc.encode([""])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"x": [0.0, 1.0]}))
+    with pytest.raises(ValueError, match="shape"):
+        other.load(bad)

@@ -1,0 +1,87 @@
+"""``causeway train`` on a tiny LeRobotDataset (cpu-small), reload, and the generic write adapter."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+pytestmark = pytest.mark.models
+
+
+def _obs():
+    g = torch.Generator().manual_seed(5)
+    return {
+        "observation.images.front": torch.rand(3, 32, 32, generator=g),
+        "observation.images.wrist": torch.rand(3, 32, 32, generator=g),
+        "observation.state": torch.randn(8, generator=g),
+    }
+
+
+def test_training_writes_a_documented_checkpoint(tiny_checkpoints, tiny_dataset):
+    from causeway_core.policies.sim_vla.training_data import dataset_hash
+
+    for head, path in tiny_checkpoints.items():
+        names = {p.name for p in path.iterdir()}
+        for required in ("config.json", "model.safetensors", "policy_preprocessor.json",
+                         "policy_postprocessor.json", "instruction_embeddings.json", "TRAINING.md", "training.json"):
+            assert required in names, (head, required)
+        rec = json.loads((path / "training.json").read_text())
+        assert rec["head"] == head and rec["seed"] == 1 and rec["steps"] == 40
+        assert rec["dataset_sha256"] == dataset_hash(tiny_dataset)
+        assert rec["frames"] == 80 and rec["episodes"] == 4
+        assert rec["state_names"][-1] == "gripper"
+        assert rec["command"].startswith("causeway train --head " + head)
+        assert len(rec["loss_history"]) == 4
+
+
+def test_parallel_head_learns_the_language_dependent_action(tiny_dataset, tmp_path):
+    """Trained long enough, dx follows the instruction (+0.01 button, -0.01 plate in the data)."""
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+    from causeway_core.policies.train import main
+
+    out = tmp_path / "par"
+    assert main(["--head", "parallel", "--dataset", str(tiny_dataset), "--steps", "150", "--log-every", "50",
+                 "--output", str(out), "--device", "cpu"]) == 0
+    hist = json.loads((out / "training.json").read_text())["loss_history"]
+    assert hist[-1]["loss_mean_last100"] < hist[0]["loss_mean_last100"]
+    loaded = load_sim_vla(out)
+    a = loaded.chunk(_obs(), "press the button")[0, :, 0].mean()
+    b = loaded.chunk(_obs(), "put the bowl on the plate")[0, :, 0].mean()
+    assert a > 0.004 and b < -0.004, (float(a), float(b))
+
+
+@pytest.mark.parametrize("head", ["parallel", "flow", "diffusion"])
+def test_generic_adapter_drives_the_checkpoint(tiny_checkpoints, head):
+    from causeway_core.policies.sim_vla.loading import frozen_sim_vla, load_sim_vla
+    from causeway_core.write.site import DeltaInjection, frozen_parameters
+
+    fp = frozen_sim_vla(tiny_checkpoints[head])
+    assert fp.num_decoding_steps == {"parallel": 1, "flow": 10, "diffusion": 10}[head]
+    ctx = fp.prepare(_obs(), "press the button")
+    with torch.no_grad():
+        bare = fp.unnormalize(fp.decode_from(ctx))
+    # the adapter's chunk is the checkpoint's own (same noise seed → same chunk as LoadedSimVLA)
+    loaded = load_sim_vla(tiny_checkpoints[head])
+    with torch.random.fork_rng():
+        torch.manual_seed(ctx.extras["seed"])
+        own = loaded.chunk(_obs(), "press the button")
+    assert torch.allclose(bare, own, atol=1e-5)
+    with frozen_parameters(fp.root):
+        delta = torch.zeros(fp.hidden_dim, requires_grad=True)
+        with DeltaInjection(fp.site_modules(), fp.write_site, delta) as inj:
+            chunk = fp.unnormalize(fp.decode_from(ctx))
+        chunk[..., :3].sum().backward()
+    assert inj.calls == [fp.num_decoding_steps]
+    assert delta.grad is not None and delta.grad.norm() > 0
+    assert all(p.grad is None for p in fp.root.parameters())
+    with pytest.raises(ValueError, match="observation.state"):
+        fp.decode({k: v for k, v in _obs().items() if k != "observation.state"}, "press the button")
+
+
+def test_train_rejects_a_missing_dataset(tmp_path):
+    from causeway_core.policies.train import main
+
+    with pytest.raises(FileNotFoundError, match="LeRobotDataset"):
+        main(["--head", "flow", "--dataset", str(tmp_path / "nope"), "--steps", "1", "--output", str(tmp_path / "o")])
