@@ -1,0 +1,95 @@
+"""What one evaluation worker holds: the sim world, the policy bundle, configs (built once per process).
+
+A :class:`ContextSpec` is small and picklable (it travels to local worker processes and Ray
+workers); :func:`get_context` builds the :class:`EvalContext` from it once per process and caches
+it. The policy comes from a policy bundle (:mod:`causeway_core.bundle`: checkpoint + reentry/ +
+causeway.yaml) — the same loader the ROS policy node uses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from causeway_core.eval.config import EvalConfig
+
+
+@dataclass(frozen=True)
+class ContextSpec:
+    """bundle: policy bundle folder; label: name of the policy in the results (e.g. "flow");
+    config: the evaluation config; device: torch device for the policy; gain_profile: override
+    of causeway.yaml's profile (None: the bundle's)."""
+
+    bundle: str
+    label: str
+    config: EvalConfig
+    device: str = "cpu"
+    gain_profile: str | None = None
+
+
+@dataclass
+class EvalContext:
+    spec: ContextSpec
+    world: Any  # sim_bridge.world.SimWorld
+    kinematics: Any  # causeway_core.kinematics.XArm6Kinematics
+    library: Any  # TaskLibrary
+    policy: Any  # FrozenPolicy
+    reentry: Any  # ReentryLibrary
+    gains: Any  # GainProfile
+    gain_profile: str
+    schedule_config: Any
+    basin_config: Any
+    dev_untrained: bool
+    notes: tuple[str, ...] = ()
+
+    @property
+    def config(self) -> EvalConfig:
+        return self.spec.config
+
+
+def load_policy_bundle(path: str | Path, library, basin_config, device: str, gain_profile: str | None):
+    """``causeway_core.bundle.load_bundle`` (the ROS node's loader); returns (bundle, notes)."""
+    from causeway_core import bundle as bundle_mod
+
+    return bundle_mod.load_bundle(path, library, basin_config, device=device, gain_profile=gain_profile), []
+
+
+def build_context(spec: ContextSpec) -> EvalContext:
+    import torch
+
+    from causeway_core.config import load_basin_config, load_schedule_config
+    from causeway_core.eval.demos import is_dev_bundle
+    from causeway_core.tasks import load_task_library
+    from sim_bridge.world import SimWorld
+
+    torch.set_num_threads(1)  # determinism across processes, and fair sharing of the cores
+    library = load_task_library()
+    basin_config = load_basin_config()
+    schedule_config = load_schedule_config()
+    bundle, notes = load_policy_bundle(spec.bundle, library, basin_config, spec.device, spec.gain_profile)
+    world = SimWorld(render=True)
+    size = spec.config.render.size
+    if size is not None:
+        world.cameras = {n: dataclasses.replace(c, width=size, height=size) for n, c in world.cameras.items()}
+    return EvalContext(spec=spec, world=world, kinematics=world.kin, library=library, policy=bundle.policy,
+                       reentry=bundle.reentry, gains=bundle.gains, gain_profile=bundle.gain_profile,
+                       schedule_config=schedule_config, basin_config=basin_config,
+                       dev_untrained=is_dev_bundle(spec.bundle), notes=tuple(notes))
+
+
+_CACHE: dict[ContextSpec, EvalContext] = {}
+
+
+def get_context(spec: ContextSpec) -> EvalContext:
+    """The process's context for ``spec`` (built on first use)."""
+    ctx = _CACHE.get(spec)
+    if ctx is None:
+        ctx = _CACHE[spec] = build_context(spec)
+    return ctx
+
+
+def worker_info() -> dict[str, Any]:
+    return {"pid": os.getpid()}

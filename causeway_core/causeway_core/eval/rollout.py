@@ -1,0 +1,264 @@
+"""Running one trial in the sim through the one controller (paper Sec. V-A protocol, Table I).
+
+A switch trial: reset the scene for A at initial state k with seed r; run the bare policy under
+ℓ_A (controller method "bare") until the switch — step 30, step 60, or A's success predicate
+("done"; at most ``source_horizon`` steps, else the switch happens anyway and
+``source_completed`` is false); then hand the robot to the method's controller, issue ℓ_B, and
+run up to ``target_horizon`` steps or until B succeeds.
+
+Control loop per 10 Hz step (as the ROS node does): ``controller.observe(obs)``; every
+``n_action_steps`` actions (and at once after the switch) ``controller.plan(obs)``; each action →
+``controller.joint_target`` (IK from the measured joints) → ``SimWorld.step_joints``. Images are
+rendered only on plan steps (the only place they are read).
+
+Metrics (per trial): success of B; Reach = the hand entered the handoff neighbourhood of T*
+(``targets.in_neighbourhood`` with the schedule's neighbourhood; the T* of the gripper phase:
+closed-phase T* while the hand holds o_B, else open-phase) at some step after the switch —
+computed the same way for every method; Fin∣R is aggregated in the report.
+
+Why two controllers: :meth:`CausewayController.instruct` treats every instruction as a switch,
+so a "causeway" controller would arm the write for ℓ_A at step 0. The A phase therefore runs on a
+bare controller; at the switch the method's controller receives the previous step's
+observation and action through its public ``observe``/``joint_target`` (so its gripper-state
+memory is the same), then ℓ_B.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from causeway_core.eval.config import REFERENCE_METHODS
+from causeway_core.eval.methods import (
+    ServoReference,
+    build_controller,
+    object_positions,
+    place_at_target,
+)
+from causeway_core.eval.trials import TrialSpec
+
+
+def seed_everything(seed: int) -> None:
+    import torch
+
+    torch.manual_seed(seed)
+    np.random.seed(seed % (2**32))
+
+
+def robot_observation(world_obs: dict):
+    from causeway_core.observation import RobotObservation
+
+    q = np.asarray(world_obs["joint_positions"], dtype=float)
+    return RobotObservation(
+        joint_positions=q[:6],
+        gripper_closure=float(world_obs["gripper"]),
+        images=world_obs.get("images", {}),
+        object_positions={n: p for n, (p, _q) in world_obs["objects"].items()},
+        stamp=float(world_obs["time"]),
+    )
+
+
+class Driver:
+    """One controller driving the sim world at 10 Hz (observe / plan / joint_target)."""
+
+    def __init__(self, ctx, controller, n_action_steps: int):
+        self.ctx = ctx
+        self.world = ctx.world
+        self.controller = controller
+        self.n = int(n_action_steps)
+        self.chunk: np.ndarray | None = None
+        self.k = 0
+        self.last_action = np.zeros(7)
+        self.last_obs = None
+        self.stats = Counter()
+        self.write_norms: list[float] = []
+        self.phases: list[str] = []
+
+    def replan_now(self) -> None:
+        self.chunk = None
+
+    def step(self) -> tuple[dict, Any]:
+        world = self.world
+        need_plan = self.chunk is None or self.k >= min(self.n, len(self.chunk))
+        wobs = world.observe(render=need_plan)
+        ro = robot_observation(wobs)
+        decision = self.controller.observe(ro)
+        if decision is not None:
+            self.phases.append(decision.phase.value)
+        if need_plan:
+            from causeway_core.controller import PlanError
+
+            try:
+                plan = self.controller.plan(ro)
+                self.chunk, self.k = plan.chunk, 0
+                self.stats["plans"] += 1
+                if plan.mode == "causeway":
+                    self.stats["write_plans"] += 1
+                    self.write_norms.append(plan.write_norm)
+                if plan.fallback:
+                    self.stats["write_fallbacks"] += 1
+            except PlanError:
+                self.stats["plan_errors"] += 1
+                self.chunk = np.tile(np.r_[np.zeros(6), self.last_action[6]], (1, 1))
+                self.k = 0
+        action = np.asarray(self.chunk[self.k], dtype=float)
+        self.k += 1
+        q, g, ok = self.controller.joint_target(ro.joint_positions, action)
+        if not ok:
+            self.stats["ik_not_converged"] += 1
+        self.last_action, self.last_obs = action, ro
+        return world.step_joints(q, g, render=False), decision
+
+    def hand_over(self, other) -> None:
+        """Give ``other`` (a fresh controller) this controller's last observation and action."""
+        if self.last_obs is not None:
+            other.observe(self.last_obs)
+            other.joint_target(self.last_obs.joint_positions, self.last_action)
+
+
+class ReachMonitor:
+    """Reach of B's handoff neighbourhood (T* of the current gripper phase), any method."""
+
+    def __init__(self, ctx, task: str):
+        from causeway_core.state import CLOSED_PHASE, OPEN_PHASE
+
+        self.ctx, self.task = ctx, ctx.library[task]
+        self.targets = ctx.reentry[task].targets
+        self.open, self.closed = OPEN_PHASE, CLOSED_PHASE
+        self.previous_closure: float | None = None
+        self.reached_step: int | None = None
+
+    def update(self, world_obs: dict, command: float, step: int) -> bool:
+        from causeway_core.state import gripper_state
+        from causeway_core.targets import in_neighbourhood
+
+        objs = {n: p for n, (p, _q) in world_obs["objects"].items()}
+        p, R = world_obs["ee_position"], world_obs["ee_rotation"]
+        g = gripper_state(float(world_obs["gripper"]), float(np.clip(command, 0, 1)), self.ctx.basin_config.gripper,
+                          previous_closure=self.previous_closure, tcp_position=p, object_positions=objs)
+        self.previous_closure = float(world_obs["gripper"])
+        holds_ob = g.holding and g.held_object == self.task.manipulated_object
+        phase = self.closed if (self.task.has_grasp and holds_ob and self.closed in self.targets.targets) else self.open
+        p_star, R_star = self.targets[phase].world_pose(objs)
+        inside = in_neighbourhood(p, R, p_star, R_star, self.ctx.schedule_config.neighbourhood)
+        if inside and self.reached_step is None:
+            self.reached_step = step
+        return inside
+
+
+def switch_state_summary(ctx, controller, task_b: str, world) -> dict[str, Any]:
+    """ξ^B at the switch: inside S_B(g)? failing components; F(s) (Eq. 3)."""
+    from causeway_core.state import executable_set
+
+    wobs = world.observe(render=False)
+    ro = robot_observation(wobs)
+    g = controller.gripper(ro)
+    p, R = wobs["ee_position"], wobs["ee_rotation"]
+    F = executable_set(ctx.reentry.basins, ctx.library, p, R, g, ro.object_positions)
+    return {"executable_set": list(F), "in_basin": task_b in F, "held_at_switch": wobs["held"],
+            "gripper_at_switch": float(wobs["gripper"])}
+
+
+def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    cfg = ctx.config.protocol
+    world, lib = ctx.world, ctx.library
+    seed_everything(spec.seed)
+    world.reset(spec.source, spec.init_index, spec.rollout, render=False)
+    bare_a, _ = build_controller(ctx, "bare")
+    bare_a.instruct(lib[spec.source].instruction)
+    driver_a = Driver(ctx, bare_a, cfg.n_action_steps)
+    switch_at = None if spec.timing == "done" else int(spec.timing)
+    limit = cfg.source_horizon if switch_at is None else switch_at
+    step = 0
+    source_completed = world.success(spec.source)
+    while step < limit and not (switch_at is None and source_completed):
+        driver_a.step()
+        step += 1
+        source_completed = source_completed or world.success(spec.source)
+    switch_step = step
+
+    controller, contrastive = build_controller(ctx, spec.method)
+    driver_a.hand_over(controller)
+    summary = switch_state_summary(ctx, controller, spec.target, world)
+    if contrastive is not None:
+        contrastive.set_source(lib[spec.source].instruction)
+    update = controller.instruct(lib[spec.target].instruction)
+    reach = ReachMonitor(ctx, spec.target)
+    reference: dict[str, Any] = {}
+    t_after = 0
+    success = world.success(spec.target)
+    last_cmd = float(driver_a.last_action[6])
+
+    if spec.method == "placement":
+        reference = place_at_target(ctx, world, spec.target)
+        controller.observe(robot_observation(world.observe(render=False)))
+        controller.joint_target(world.arm_q(), np.zeros(7))
+        last_cmd = 0.0
+    elif spec.method in ("servo_single", "servo_wrist_first"):
+        servo = ServoReference(ctx, spec.target, wrist_first=spec.method == "servo_wrist_first")
+        servo.start(world)
+        while t_after < cfg.target_horizon and not success:
+            a = servo.act(world)
+            if a is None:
+                break
+            wobs = world.step(a, render=False)
+            last_cmd = float(a[6])
+            reach.update(wobs, last_cmd, t_after)
+            t_after += 1
+            success = world.success(spec.target)
+        reference = {"servo_steps": servo.steps, "servo_end": servo.done_reason or "horizon/success",
+                     "target_phase": servo.target_phase}
+        wobs = world.observe(render=False)
+        controller.observe(robot_observation(wobs))
+        controller.joint_target(world.arm_q(), np.r_[np.zeros(6), last_cmd])
+
+    driver_b = Driver(ctx, controller, cfg.n_action_steps)
+    handoff_step = None
+    while t_after < cfg.target_horizon and not success:
+        wobs, decision = driver_b.step()
+        if decision is not None and decision.phase.value == "handoff" and handoff_step is None:
+            handoff_step = t_after
+        reach.update(wobs, float(driver_b.last_action[6]), t_after)
+        t_after += 1
+        success = world.success(spec.target)
+    del last_cmd
+    phases = Counter(driver_b.phases)
+    stats = driver_a.stats + driver_b.stats
+    return {
+        "success": bool(success),
+        "reached": reach.reached_step is not None,
+        "reach_step": reach.reached_step,
+        "switch_step": switch_step,
+        "steps_after_switch": t_after,
+        "source_completed": bool(source_completed),
+        "engaged": bool(update.engaged),
+        "first_phase": driver_b.phases[0] if driver_b.phases else None,
+        "phase_steps": dict(phases),
+        "handoff_step": handoff_step,
+        "write_plans": int(stats["write_plans"]),
+        "mean_write_norm": float(np.mean(driver_b.write_norms)) if driver_b.write_norms else 0.0,
+        "write_fallbacks": int(stats["write_fallbacks"]),
+        "plan_errors": int(stats["plan_errors"]),
+        "ik_not_converged": int(stats["ik_not_converged"]),
+        "reference": reference,
+        **summary,
+        "dev_untrained": bool(ctx.dev_untrained),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
+    """Dispatch on the trial kind (switch here; diagnostics in :mod:`causeway_core.eval.diagnostics`)."""
+    if spec.kind == "switch":
+        if spec.method in REFERENCE_METHODS or spec.method in ("bare", "cpg", "caa", "action", "causeway"):
+            return run_switch_trial(spec, ctx)
+    from causeway_core.eval import diagnostics
+
+    return diagnostics.run_diagnostic_trial(spec, ctx)
+
+
+__all__ = ["Driver", "ReachMonitor", "object_positions", "robot_observation", "run_switch_trial", "run_trial"]
