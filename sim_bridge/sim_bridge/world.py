@@ -178,13 +178,23 @@ class SimWorld:
         self.step_count += 1
         return self.observe(render)
 
-    def _advance(self, q_target: np.ndarray, g: float) -> None:
+    def advance_setpoints(self, arm_q_target, gripper_closure: float, substeps: int) -> None:
+        """Run ``substeps`` physics steps ramping the servo setpoints to the given targets (the
+        sim_node's joint-trajectory controller tick; no IK, no velocity cap: the caller's job)."""
+        if substeps < 1:
+            raise ValueError("substeps must be >= 1")
+        target = np.asarray(arm_q_target, dtype=float).reshape(6)
+        if not np.all(np.isfinite(target)) or not np.isfinite(gripper_closure):
+            raise ValueError("non-finite setpoint")
+        self._advance(target, float(np.clip(gripper_closure, 0.0, 1.0)), substeps)
+
+    def _advance(self, q_target: np.ndarray, g: float, substeps: int | None = None) -> None:
         """Ramp servo setpoints from the previous command to the new one over the substeps."""
         mj, m, d = self._mj, self.model, self.data
         q_start = self._q_cmd.copy()
         q_target = np.clip(q_target, np.array(self.robot.lower), np.array(self.robot.upper))
         g_start, g_target = self._g_cmd, g
-        n = self.substeps
+        n = substeps or self.substeps
         threshold = -self.layout.success["button_pressed_travel"]
         for i in range(1, n + 1):
             s = i / n
