@@ -81,3 +81,41 @@ def load_bundle(
     if not name:
         raise ValueError(f"{path}: no gain profile (pass one or set gain_profile in causeway.yaml)")
     return PolicyBundle(path, policy, reentry, load_gain_profile(name), name)
+
+
+def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str) -> ReentryLibrary:
+    """Turn a LeRobot checkpoint folder into a policy bundle: T* and S_B(g) from ``dataset`` (the
+    demonstrations the policy learned from) into ``reentry/``, and ``causeway.yaml``."""
+    from causeway_core.config import load_basin_config, load_schedule_config
+    from causeway_core.demos import load_demonstrations
+    from causeway_core.tasks import load_task_library
+
+    path = Path(path)
+    policy_type(path)  # a LeRobot checkpoint of a known type
+    load_gain_profile(gain_profile)  # the profile exists
+    library = load_task_library()
+    demos = load_demonstrations(dataset, library)
+    reentry = ReentryLibrary.from_demonstrations(demos, library, load_basin_config(), load_schedule_config())
+    reentry.save(path / "reentry")
+    meta_path = path / "causeway.yaml"
+    meta = yaml.safe_load(meta_path.read_text()) if meta_path.is_file() else {}
+    meta = dict(meta or {}, gain_profile=gain_profile)
+    meta_path.write_text(yaml.safe_dump(meta, sort_keys=True))
+    return reentry
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``causeway bundle CKPT --dataset DATA --gain-profile NAME``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="causeway bundle", description=write_bundle_extras.__doc__.split("\n")[0])
+    parser.add_argument("checkpoint", type=Path, help="LeRobot checkpoint folder (save_pretrained output)")
+    parser.add_argument("--dataset", type=Path, required=True, help="LeRobotDataset the policy was trained on")
+    parser.add_argument("--gain-profile", required=True, help="profile name in hardware_config/config/gains.yaml")
+    args = parser.parse_args(argv)
+    reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile)
+    for name, entry in reentry.items():
+        phases = ", ".join(f"{ph}: {len(s)} states" for ph, s in entry.basin.sets.items())
+        print(f"{name}: T* for {sorted(entry.targets.targets)}; M_B {phases}")
+    print(f"wrote {args.checkpoint / 'reentry'} and {args.checkpoint / 'causeway.yaml'}")
+    return 0
