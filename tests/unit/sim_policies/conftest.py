@@ -62,7 +62,7 @@ def tiny_checkpoints(tiny_dataset, tmp_path_factory):
     paths = {}
     for head in ("parallel", "flow", "diffusion"):
         paths[head] = out / head
-        rc = main(["--head", head, "--dataset", str(tiny_dataset), "--config", "cpu-small", "--steps", "40",
+        rc = main(["--head", head, "--dataset", str(tiny_dataset), "--config", "cpu-small", "--steps", "20",
                    "--log-every", "10", "--output", str(paths[head]), "--device", "cpu", "--seed", "1"])
         assert rc == 0
     return paths

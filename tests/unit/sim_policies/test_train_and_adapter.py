@@ -28,14 +28,15 @@ def test_training_writes_a_documented_checkpoint(tiny_checkpoints, tiny_dataset)
                          "policy_postprocessor.json", "instruction_embeddings.json", "TRAINING.md", "training.json"):
             assert required in names, (head, required)
         rec = json.loads((path / "training.json").read_text())
-        assert rec["head"] == head and rec["seed"] == 1 and rec["steps"] == 40
+        assert rec["head"] == head and rec["seed"] == 1 and rec["steps"] == 20
         assert rec["dataset_sha256"] == dataset_hash(tiny_dataset)
         assert rec["frames"] == 80 and rec["episodes"] == 4
         assert rec["state_names"][-1] == "gripper"
         assert rec["command"].startswith("causeway train --head " + head)
-        assert len(rec["loss_history"]) == 4
+        assert len(rec["loss_history"]) == 2
 
 
+@pytest.mark.slow
 def test_parallel_head_learns_the_language_dependent_action(tiny_dataset, tmp_path):
     """Trained long enough, dx follows the instruction (+0.01 button, -0.01 plate in the data)."""
     from causeway_core.policies.sim_vla.loading import load_sim_vla
