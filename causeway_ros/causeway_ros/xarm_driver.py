@@ -115,11 +115,8 @@ class XArmDriverNode(Node):
             gripper_deadband_pulse=float(p("gripper_deadband_pulse")),
             startup_timeout_s=float(p("startup_timeout_s")),
         )
-        log = self.get_logger()
-        levels = {"info": log.info, "warn": log.warning, "error": log.error}
         self.core = XArmDriverCore(
-            self.config, JointLimits.from_config_files(), api_factory=api_factory,
-            log=lambda level, msg: levels[level](msg),
+            self.config, JointLimits.from_config_files(), api_factory=api_factory, log=self._log
         )
         self.joint_pub = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
         self.create_subscription(JointTrajectory, ARM_TOPIC, self._on_arm, COMMAND_QOS)
@@ -129,6 +126,16 @@ class XArmDriverNode(Node):
         self.servo_ticks = 0
         self.servo_overruns = 0
         self._t_started: float | None = None
+
+    def _log(self, level: str, msg: str) -> None:
+        # One call site per severity: rclpy refuses a call site whose severity changes.
+        logger = self.get_logger()
+        if level == "info":
+            logger.info(msg)
+        elif level == "warn":
+            logger.warning(msg)
+        else:
+            logger.error(msg)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -182,10 +189,15 @@ class XArmDriverNode(Node):
             if now < next_tick:
                 self._stop.wait(next_tick - now)
                 continue
-            self.core.servo_tick(now)
-            self.servo_ticks += 1
+            try:
+                self.core.servo_tick(now)
+                self.servo_ticks += 1
+                if now >= next_js:
+                    self._publish_joint_state()
+            except Exception as exc:  # noqa: BLE001 - a bug here must stop the arm, not orphan it
+                self.core.stop_for_fault("internal_error", f"servo loop raised {type(exc).__name__}: {exc}")
+                self._stop.wait(0.1)
             if now >= next_js:
-                self._publish_joint_state()
                 next_js += js_dt
                 if next_js < now:
                     next_js = now + js_dt
@@ -202,7 +214,11 @@ class XArmDriverNode(Node):
             if now < next_tick:
                 self._stop.wait(next_tick - now)
                 continue
-            self.core.gripper_tick(now)
+            try:
+                self.core.gripper_tick(now)
+            except Exception as exc:  # noqa: BLE001
+                self.core.stop_for_fault("internal_error", f"gripper loop raised {type(exc).__name__}: {exc}")
+                self._stop.wait(0.1)
             next_tick = max(next_tick + dt, time.monotonic())
 
     def _publish_joint_state(self) -> None:

@@ -1,0 +1,260 @@
+"""Issue 7, xarm_driver: the installed ``causeway_ros xarm_driver`` executable, as a separate process
+over real DDS, streaming to the recording XArmAPI double (causeway_ros.xarm_api_double).
+
+One driver run walks through the phases in order (each marks its start on the monotonic clock,
+which the double's call log shares): start-up, interpolated streaming, gripper, hold on an empty
+trajectory, hold on stale commands, a trajectory beyond the joint limits, an injected controller
+error, and SIGINT. The checks read the double's JSON-lines call log and the /joint_states seen here.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+EXE = REPO / "ros2_ws" / "install" / "causeway_ros" / "lib" / "causeway_ros" / "xarm_driver"
+ARM = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
+SERVO_RATE_HZ = 100.0  # hardware_config/config/xarm_driver.yaml default, not overridden here
+STALE_MS = 1500.0  # longer than phase A's 1 s trajectory, which is never refreshed
+MAX_STEP = 1.0 / SERVO_RATE_HZ  # safety.yaml max_joint_velocity_rad_s = 1.0
+
+
+def _trajectory(names, points):
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory()
+    msg.joint_names = list(names)
+    for positions, t in points:
+        pt = JointTrajectoryPoint()
+        pt.positions = [float(v) for v in positions]
+        ns = int(round(t * 1e9))
+        pt.time_from_start = Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg.points.append(pt)
+    return msg
+
+
+def _distance_to_polyline(x, vertices):
+    best = np.inf
+    for a, b in zip(vertices, vertices[1:]):
+        ab = b - a
+        s = np.clip(np.dot(x - a, ab) / np.dot(ab, ab), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(x - (a + s * ab))))
+    return best
+
+
+@pytest.mark.ros
+def test_xarm_driver_against_recording_double(ros_env, tmp_path):
+    import rclpy
+    from rcl_interfaces.srv import DescribeParameters, GetParameters
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from causeway_ros.xarm_driver import PARAMETER_DESCRIPTIONS
+    from causeway_ros.xarm_driver_core import JointLimits
+
+    assert EXE.is_file(), f"colcon did not install {EXE} (run scripts/build_ws.sh)"
+    calls_path, control = tmp_path / "calls.jsonl", tmp_path / "control.json"
+    env = dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls_path), CAUSEWAY_XARM_DOUBLE_CONTROL=str(control))
+    log_path = tmp_path / "xarm_driver.log"
+    child = subprocess.Popen(
+        [str(EXE), "--ros-args", "-p", "robot_ip:=192.0.2.10",
+         "-p", "api_factory:=causeway_ros.xarm_api_double:RecordingXArmAPI", "-p", f"stale_command_ms:={STALE_MS}"],
+        env=env, stdout=open(log_path, "w"), stderr=subprocess.STDOUT,
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    states: list[tuple[float, JointState]] = []
+    marks: dict[str, float] = {}
+    try:
+        node = rclpy.create_node("test_xarm_driver_client", context=context)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        arm_pub = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", qos)
+        grip_pub = node.create_publisher(JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", qos)
+        node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), m)),
+                                 qos_profile_sensor_data)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def spin(seconds: float) -> None:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.01)
+
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and not (
+            states and arm_pub.get_subscription_count() and grip_pub.get_subscription_count()
+        ):
+            assert child.poll() is None, log_path.read_text()
+            spin(0.1)
+        assert states, "no /joint_states from xarm_driver:\n" + log_path.read_text()
+
+        # --- parameters: declared with descriptions, YAML defaults, -p override
+        describe = node.create_client(DescribeParameters, "/xarm_driver/describe_parameters")
+        get = node.create_client(GetParameters, "/xarm_driver/get_parameters")
+        assert describe.wait_for_service(timeout_sec=10) and get.wait_for_service(timeout_sec=10)
+        names = sorted(PARAMETER_DESCRIPTIONS)
+        fut = describe.call_async(DescribeParameters.Request(names=names))
+        executor.spin_until_future_complete(fut, timeout_sec=10)
+        assert [d.description for d in fut.result().descriptors] == [PARAMETER_DESCRIPTIONS[n] for n in names]
+        fut = get.call_async(GetParameters.Request(names=["stale_command_ms", "servo_rate_hz", "robot_ip"]))
+        executor.spin_until_future_complete(fut, timeout_sec=10)
+        vals = fut.result().values
+        assert (vals[0].double_value, vals[1].double_value, vals[2].string_value) == (STALE_MS, SERVO_RATE_HZ, "192.0.2.10")
+
+        msg0 = states[-1][1]
+        assert list(msg0.name) == [*ARM, "drive_joint"]
+        q0 = np.array(msg0.position[:6])
+        assert msg0.position[6] == pytest.approx(0.0, abs=1e-3)  # gripper open (850 pulses)
+
+        # --- A: interpolated streaming through two points (≤ 0.2 rad/s: no step limiting)
+        p1 = q0 + np.array([0.10, 0.05, -0.05, 0.10, -0.05, 0.10])
+        p2 = p1 + np.array([0.10, -0.05, 0.05, -0.10, 0.05, 0.00])
+        marks["A"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, [(p1, 0.5), (p2, 1.0)]))
+        spin(1.5)
+        np.testing.assert_allclose(states[-1][1].position[:6], p2, atol=1e-5)
+
+        # --- B: gripper closes (drive_joint 0.85 → 0 pulses)
+        marks["B"] = time.monotonic()
+        grip_pub.publish(_trajectory(["drive_joint"], [([0.85], 0.3)]))
+        spin(1.2)
+        assert states[-1][1].position[6] == pytest.approx(0.85, abs=0.01)
+
+        # --- C: an empty trajectory holds mid-motion
+        q_c = np.array(states[-1][1].position[:6])
+        marks["C"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, [(q_c + np.r_[0.3, 0, 0, 0, 0, 0], 3.0)]))
+        spin(0.25)
+        marks["C_empty"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, []))
+        spin(0.8)
+        held_c = states[-1][1].position[0]
+        assert 0.0 < held_c - q_c[0] < 0.05  # moved a little (0.1 rad/s), then stopped — far from +0.3
+
+        # --- D: no refresh → stale after STALE_MS while moving → hold
+        q_d = np.array(states[-1][1].position[:6])
+        marks["D"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, [(q_d + np.r_[0.4, 0, 0, 0, 0, 0], 4.0)]))
+        spin(STALE_MS / 1000 + 0.5)
+        moved_d = states[-1][1].position[0] - q_d[0]
+        assert 0.12 < moved_d < 0.18, moved_d  # ≈ 0.1 rad/s × 1.5 s, far from +0.4
+
+        # --- E: a point beyond joint2's limit is rejected (nothing streamed)
+        marks["E"] = time.monotonic()
+        bad = q_d.copy()
+        bad[1] = 2.5
+        arm_pub.publish(_trajectory(ARM, [(bad, 1.0)]))
+        spin(0.5)
+
+        # --- F: an injected controller error while streaming → set_state(4), node stays up
+        marks["F"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, [(q_d, 2.0)]))
+        spin(0.2)
+        marks["F_error"] = time.monotonic()
+        control.write_text(json.dumps({"error_code": 31}))
+        spin(0.6)
+        marks["F_end"] = time.monotonic()
+        assert child.poll() is None, "driver died on an SDK error:\n" + log_path.read_text()
+        assert any(t > marks["F_error"] + 0.3 for t, _ in states), "no /joint_states after the fault"
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        # --- G: SIGINT → mode 0, state 4, disconnect, exit 0
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+        try:
+            rc = child.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            rc = None
+    out = log_path.read_text()
+    assert rc == 0, out
+    calls = [json.loads(line) for line in calls_path.read_text().splitlines()]
+    methods = [c["method"] for c in calls]
+    servo = [c for c in calls if c["method"] == "set_servo_angle_j"]
+    ok_servo = [c for c in servo if c["ret"] == 0]
+
+    def targets(t0, t1):
+        return [(c["mono"], np.array(c["args"][0])) for c in ok_servo if t0 <= c["mono"] < t1]
+
+    # start-up: clean errors/warnings, enable, servo mode 1, state 0 — all before the first target
+    first_servo = methods.index("set_servo_angle_j")
+    startup = [(c["method"], c["args"], c["kwargs"]) for c in calls[:first_servo]]
+    order = [("clean_error", [], {}), ("clean_warn", [], {}), ("motion_enable", [], {"enable": True}),
+             ("set_mode", [1], {}), ("set_state", [0], {})]
+    positions = [startup.index(x) for x in order]
+    assert positions == sorted(positions), startup
+    assert all(c["kwargs"] == {"is_radian": True} for c in servo)
+
+    # A: rate, interpolation between the points, arrival
+    a = targets(marks["A"], marks["B"])
+    mono = np.array([t for t, _ in a])
+    interval = float(np.median(np.diff(mono)))
+    assert 0.5 / SERVO_RATE_HZ < interval < 2.0 / SERVO_RATE_HZ, f"median servo interval {interval * 1000:.1f} ms"
+    path = [q0, p1, p2]
+    assert max(_distance_to_polyline(q, path) for _, q in a) < 1e-9
+    seg1 = [q for _, q in a if 0.05 < np.linalg.norm(q - q0) and np.linalg.norm(q - p1) > 0.05
+            and _distance_to_polyline(q, [q0, p1]) < 1e-9]
+    seg2 = [q for _, q in a if np.linalg.norm(q - p1) > 0.05 and np.linalg.norm(q - p2) > 0.05
+            and _distance_to_polyline(q, [p1, p2]) < 1e-9]
+    assert len(seg1) >= 10 and len(seg2) >= 10, (len(seg1), len(seg2))  # strictly between the points
+    progress = [np.linalg.norm(q - q0) if _distance_to_polyline(q, [q0, p1]) < 1e-9
+                else np.linalg.norm(p1 - q0) + np.linalg.norm(q - p1) for _, q in a]
+    assert all(b >= a_ - 1e-12 for a_, b in zip(progress, progress[1:]))  # never goes back
+    near_quarter = [q for t, q in a if abs(t - (marks["A"] + 0.25)) < 0.006]
+    assert near_quarter and np.abs(near_quarter[0] - (q0 + p1) / 2).max() < 0.03  # timed from receipt
+    np.testing.assert_allclose(a[-1][1], p2, atol=1e-12)
+
+    # B: gripper pulses decrease 850 → 0, never waiting on arm motion; drive_joint 0.85 ↔ 0 pulses
+    grip = [c for c in calls if c["method"] == "set_gripper_position" and c["mono"] >= marks["B"]
+            and c["mono"] < marks["C"]]
+    pulses = [c["args"][0] for c in grip]
+    assert pulses[-1] == 0.0 and pulses[0] >= 500 and all(b < a_ for a_, b in zip(pulses, pulses[1:])), pulses
+    assert len(pulses) <= 6  # at the 10 Hz gripper rate and only on change, not at the servo rate
+    assert all(c["kwargs"]["wait"] is False and c["kwargs"]["wait_motion"] is False for c in grip)
+
+    # C: streaming during the trajectory, nothing after the empty trajectory arrived
+    c_before = targets(marks["C"], marks["C_empty"])
+    c_after = targets(marks["C_empty"] + 0.05, marks["D"])
+    assert len(c_before) >= 10 and c_after == [], len(c_after)
+
+    # D: streaming for ~STALE_MS, then nothing
+    d = targets(marks["D"], marks["E"])
+    last_d = d[-1][0] - marks["D"]
+    assert STALE_MS / 1000 - 0.05 < last_d < STALE_MS / 1000 + 0.1, last_d
+    assert "no arm trajectory for 1.5 s while moving: holding" in out
+
+    # E: rejected, nothing streamed
+    assert targets(marks["E"], marks["F"]) == []
+    assert "arm trajectory rejected, holding" in out and "joint2 = 2.5000 rad outside" in out
+
+    # F: set_state(4) after the error, no accepted target after it
+    stop = [c for c in calls if c["method"] == "set_state" and c["args"] == [4] and marks["F_error"] <= c["mono"]]
+    assert stop, out
+    assert targets(stop[0]["mono"], float("inf")) == []
+    assert targets(marks["F"], marks["F_error"])  # it was streaming when the error came
+    # whichever the driver saw first: the SDK's error callback or the next servo call's code 1
+    assert "controller error_code 31" in out or "set_servo_angle_j returned code 1" in out, out
+
+    # every target streamed: inside the joint limits (minus margin) and within the per-tick step
+    limits = JointLimits.from_config_files()
+    all_q = np.array([c["args"][0] for c in ok_servo])
+    assert np.all(all_q >= limits.lower - 1e-12) and np.all(all_q <= limits.upper + 1e-12)
+    assert np.abs(np.diff(all_q, axis=0)).max() <= MAX_STEP + 1e-9
+
+    # G: shutdown sequence
+    tail = [(c["method"], c["args"]) for c in calls if c["mono"] > marks["F_end"]]
+    names = [m for m, _ in tail]
+    assert ("set_mode", [0]) in tail and names[-1] == "disconnect"
+    i_mode, i_state = tail.index(("set_mode", [0])), max(i for i, x in enumerate(tail) if x == ("set_state", [4]))
+    assert i_mode < i_state < len(tail) - 1
+    assert "xArm released: mode 0, state 4, disconnected" in out and "stopped (SIGINT)" in out
