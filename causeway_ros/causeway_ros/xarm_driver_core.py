@@ -445,7 +445,9 @@ class XArmDriverCore:
         if isinstance(code, bool) or not isinstance(code, int):
             return ret
         if code != 0:
-            raise SdkFault(f"{name} returned code {code}")
+            err = getattr(self.api, "error_code", 0)
+            suffix = f" (controller error_code {err})" if isinstance(err, int) and err else ""
+            raise SdkFault(f"{name} returned code {code}{suffix}")
         return ret
 
     def start(self) -> None:

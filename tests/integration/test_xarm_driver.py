@@ -242,8 +242,8 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     assert stop, out
     assert targets(stop[0]["mono"], float("inf")) == []
     assert targets(marks["F"], marks["F_error"])  # it was streaming when the error came
-    # whichever the driver saw first: the SDK's error callback or the next servo call's code 1
-    assert "controller error_code 31" in out or "set_servo_angle_j returned code 1" in out, out
+    # named whichever way the driver saw it first: the SDK's error callback or the next servo call's code 1
+    assert "controller error_code 31" in out, out
 
     # every target streamed: inside the joint limits (minus margin) and within the per-tick step
     limits = JointLimits.from_config_files()
