@@ -80,6 +80,8 @@ def main_replay(argv: list[str] | None = None) -> int:
     parser.add_argument("--clock", type=float, default=0.0, metavar="HZ",
                         help="publish /clock from the bag time at HZ (for use_sim_time)")
     parser.add_argument("--discovery-wait", type=float, default=1.0, help="seconds to wait before the first message")
+    parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                        help="first wait up to S seconds until every replayed topic has a subscriber")
     args = parser.parse_args(argv)
 
     import rclpy
@@ -89,7 +91,8 @@ def main_replay(argv: list[str] | None = None) -> int:
 
     try:
         config = ReplayConfig(rate=args.rate, topics=tuple(args.topics) if args.topics else None,
-                              loop=args.loop, clock_hz=args.clock, discovery_wait_s=args.discovery_wait)
+                              loop=args.loop, clock_hz=args.clock, discovery_wait_s=args.discovery_wait,
+                              wait_for_subscribers_s=args.wait_for_subscribers)
     except ValueError as exc:
         parser.error(str(exc))
     stop = {"flag": False}

@@ -90,7 +90,7 @@ class Arrivals:
 
 def _replay(env, bag: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "causeway_ros.bag_cli", "replay", str(bag),
-                             "--discovery-wait", "2.0", *args],
+                             "--wait-for-subscribers", "30", "--discovery-wait", "1.0", *args],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

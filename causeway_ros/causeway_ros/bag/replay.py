@@ -32,6 +32,7 @@ class ReplayConfig:
     clock_hz: float = 0.0
     discovery_wait_s: float = 1.0   # before the first message, let subscribers match
     max_loops: int | None = None    # with loop: stop after this many passes (None = until interrupted)
+    wait_for_subscribers_s: float = 0.0  # > 0: first wait (up to this long) until every topic has a subscriber
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -93,6 +94,17 @@ def replay(
             from rosgraph_msgs.msg import Clock
 
             clock_pub = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        if config.wait_for_subscribers_s > 0:
+            deadline = time.monotonic() + config.wait_for_subscribers_s
+            while time.monotonic() < deadline and not should_stop():
+                if all(p.get_subscription_count() > 0 for p in publishers.values()):
+                    break
+                time.sleep(0.05)
+            else:
+                lonely = [t for t, p in publishers.items() if p.get_subscription_count() == 0]
+                if lonely:
+                    node.get_logger().warn(f"no subscriber on {lonely} after {config.wait_for_subscribers_s} s; "
+                                           "replaying anyway")
         time.sleep(config.discovery_wait_s)
         wall0 = time.monotonic()
         while not should_stop():
