@@ -340,12 +340,13 @@ class GripperCommander:
                     and self._hold_sent_for != reason:
                 self._hold_sent_for = reason
                 if self.last_sent_pulse is not None and abs(self.last_sent_pulse - measured_pulse) > self.deadband_pulse:
-                    self.setpoint = np.array([pulse_to_drive_joint(measured_pulse)])
-                    self.last_sent_pulse = float(measured_pulse)
-                    return float(measured_pulse)
+                    hold_pulse = float(round(measured_pulse))
+                    self.setpoint = np.array([pulse_to_drive_joint(hold_pulse)])
+                    self.last_sent_pulse = hold_pulse
+                    return hold_pulse
             return None
         self.setpoint = desired
-        pulse = drive_joint_to_pulse(float(desired[0]))
+        pulse = float(round(drive_joint_to_pulse(float(desired[0]))))  # the SDK sends whole pulses
         if self.channel.finished(now) and self.last_sent_pulse == pulse:
             self.channel.hold("idle")  # final target sent: nothing new
             return None
@@ -453,7 +454,10 @@ class XArmDriverCore:
     def start(self) -> None:
         """Connect and enter servo mode: clean_error, clean_warn, motion_enable(True), set_mode(1), set_state(0)."""
         cfg = self.config
-        self.api = self._factory(cfg.robot_ip, is_radian=True)
+        try:
+            self.api = self._factory(cfg.robot_ip, is_radian=True)
+        except Exception as exc:  # noqa: BLE001 - XArmAPI raises a bare Exception when it cannot connect
+            raise SdkFault(f"could not connect to the xArm at {cfg.robot_ip}: {exc}") from exc
         if not getattr(self.api, "connected", False):
             raise SdkFault(f"could not connect to the xArm at {cfg.robot_ip}")
         self.api.register_error_warn_changed_callback(self._on_error_warn)
@@ -477,7 +481,7 @@ class XArmDriverCore:
         if cfg.enable_gripper:
             self._call("set_gripper_mode", 0)
             self._call("set_gripper_enable", True)
-            self._call("set_gripper_speed", cfg.gripper_speed_rpm)
+            self._call("set_gripper_speed", int(round(cfg.gripper_speed_rpm)))
             _, pulse = self._call("get_gripper_position")
             self.gripper_pulse = float(pulse)
             self.gripper.setpoint = np.array([pulse_to_drive_joint(self.gripper_pulse)])
@@ -604,7 +608,8 @@ class XArmDriverCore:
         if pulse is None:
             return None
         sent = self._guarded(lambda: self._call(
-            "set_gripper_position", pulse, wait=False, speed=self.config.gripper_speed_rpm, wait_motion=False))
+            "set_gripper_position", pulse, wait=False, speed=int(round(self.config.gripper_speed_rpm)),
+            wait_motion=False))
         return None if sent is None else pulse
 
     def _read_gripper_quietly(self) -> None:

@@ -258,3 +258,59 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     i_mode, i_state = tail.index(("set_mode", [0])), max(i for i, x in enumerate(tail) if x == ("set_state", [4]))
     assert i_mode < i_state < len(tail) - 1
     assert "xArm released: mode 0, state 4, disconnected" in out and "stopped (SIGINT)" in out
+
+
+def _start_driver(env, log_path, *extra):
+    return subprocess.Popen(
+        [str(EXE), "--ros-args", "-p", "robot_ip:=192.0.2.10",
+         "-p", "api_factory:=causeway_ros.xarm_api_double:RecordingXArmAPI", *extra],
+        env=env, stdout=open(log_path, "w"), stderr=subprocess.STDOUT,
+    )
+
+
+def _wait_for_line(log_path, text, child, seconds=30.0):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if text in log_path.read_text():
+            return True
+        if child.poll() is not None:
+            return False
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.ros
+def test_xarm_driver_sigterm_releases_the_arm(ros_env, tmp_path):
+    calls_path, log_path = tmp_path / "calls.jsonl", tmp_path / "xarm_driver.log"
+    child = _start_driver(dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls_path)), log_path)
+    try:
+        assert _wait_for_line(log_path, "streaming at 100 Hz", child), log_path.read_text()
+        child.send_signal(signal.SIGTERM)
+        rc = child.wait(timeout=15)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    out = log_path.read_text()
+    assert rc == 0 and "stopped (SIGTERM)" in out, out
+    tail = [(c["method"], c["args"]) for c in map(json.loads, calls_path.read_text().splitlines())][-4:]
+    assert [t[0] for t in tail] == ["set_mode", "set_state", "release_error_warn_changed_callback", "disconnect"]
+    assert tail[0][1] == [0] and tail[1][1] == [4]
+
+
+@pytest.mark.ros
+def test_xarm_driver_refused_enable_exits_nonzero_and_still_releases(ros_env, tmp_path):
+    calls_path, log_path, control = tmp_path / "calls.jsonl", tmp_path / "xarm_driver.log", tmp_path / "control.json"
+    control.write_text(json.dumps({"return_codes": {"motion_enable": 11}}))
+    env = dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls_path), CAUSEWAY_XARM_DOUBLE_CONTROL=str(control))
+    child = _start_driver(env, log_path)
+    try:
+        rc = child.wait(timeout=30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    out = log_path.read_text()
+    assert rc == 1 and "motion_enable returned code 11" in out, out
+    methods = [c["method"] for c in map(json.loads, calls_path.read_text().splitlines())]
+    calls = [(c["method"], c["args"]) for c in map(json.loads, calls_path.read_text().splitlines())]
+    assert "set_servo_angle_j" not in methods and ("set_mode", [1]) not in calls
+    assert calls[-4:][0] == ("set_mode", [0]) and calls[-4:][1] == ("set_state", [4]) and methods[-1] == "disconnect"
