@@ -1,0 +1,333 @@
+"""``causeway report RESULTS``: Table I-shaped Markdown + CSV with Wilson intervals, and PNG plots.
+
+Tables (paper Table I): per policy, rows = methods, columns = success (%) at Step 30 / Step 60 /
+After (A done) / Avg (mean of the three timing rates, as the paper averages), Reach (% trials
+reaching the handoff neighbourhood of T*) and Fin∣R (% successes among reaching trials); every
+cell prints its 95 % Wilson interval and n. Cross-object pairs form the main table; same-object
+pairs (o_A = o_B: plate ↔ shelf, H4) a separate one. Plots: per-target success (causeway vs bare,
+pooled over sources, timings, states, rollouts), escape map with |F(s)|, tolerance curves, gate
+curves. A report of a development bundle (untrained policy) is stamped as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from causeway_core.eval.config import METHODS, TIMINGS
+from causeway_core.eval.trials import ResultsFile
+
+Z95 = 1.959963984540054
+TIMING_LABEL = {"30": "Step 30", "60": "Step 60", "done": "After"}
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
+    """(p, low, high) of the Wilson score interval for k successes in n trials."""
+    if n <= 0:
+        return float("nan"), float("nan"), float("nan")
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _cell(k: int, n: int) -> str:
+    if n == 0:
+        return "--"
+    p, lo, hi = wilson(k, n)
+    return f"{100 * p:.1f} [{100 * lo:.0f}, {100 * hi:.0f}] (n={n})"
+
+
+def switch_table(records: list[dict], library, same_object: bool) -> list[dict]:
+    """Rows {policy, method, per timing (k, n), reach (k, n), fin (k, n)}."""
+    from causeway_core.eval.trials import same_object as is_same
+
+    acc: dict[tuple[str, str], dict] = defaultdict(lambda: {"t": defaultdict(lambda: [0, 0]), "reach": [0, 0], "fin": [0, 0]})
+    for r in records:
+        s, res = r["spec"], r["result"]
+        if s["kind"] != "switch" or "error" in res:
+            continue
+        if is_same(library, s["source"], s["target"]) != same_object:
+            continue
+        a = acc[(s["policy"], s["method"])]
+        a["t"][s["timing"]][0] += int(res["success"])
+        a["t"][s["timing"]][1] += 1
+        a["reach"][0] += int(res["reached"])
+        a["reach"][1] += 1
+        if res["reached"]:
+            a["fin"][0] += int(res["success"])
+            a["fin"][1] += 1
+    rows = []
+    for (policy, method), a in sorted(acc.items(), key=lambda kv: (kv[0][0], METHODS.index(kv[0][1]))):
+        row = {"policy": policy, "method": method}
+        rates = []
+        for t in TIMINGS:
+            k, n = a["t"][t]
+            row[t] = (k, n)
+            if n:
+                rates.append(k / n)
+        row["avg"] = sum(rates) / len(rates) if rates else float("nan")
+        row["avg_n"] = sum(a["t"][t][1] for t in TIMINGS)
+        row["reach"] = tuple(a["reach"])
+        row["fin"] = tuple(a["fin"])
+        rows.append(row)
+    return rows
+
+
+def table_markdown(rows: list[dict], title: str) -> str:
+    head = "| Policy | Method | Step 30 | Step 60 | After | Avg. | Reach | Fin∣R |\n|---|---|---|---|---|---|---|---|\n"
+    lines = [f"### {title}\n", "Success (%) with 95 % Wilson interval and trial count per cell; Avg. = mean of "
+             "the timing rates. References (placement, servos) use privileged state manipulation.\n\n", head]
+    for r in rows:
+        avg = "--" if r["avg"] != r["avg"] else f"{100 * r['avg']:.1f}"
+        lines.append(f"| {r['policy']} | {r['method']} | " + " | ".join(_cell(*r[t]) for t in TIMINGS)
+                     + f" | {avg} | {_cell(*r['reach'])} | {_cell(*r['fin'])} |\n")
+    return "".join(lines)
+
+
+def write_csv(rows: list[dict], path: Path, block: str) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as fh:
+        w = csv.writer(fh)
+        if new:
+            w.writerow(["block", "policy", "method", "metric", "k", "n", "rate", "wilson_low", "wilson_high"])
+        for r in rows:
+            for metric in (*TIMINGS, "reach", "fin"):
+                k, n = r[metric]
+                p, lo, hi = wilson(k, n)
+                w.writerow([block, r["policy"], r["method"], metric, k, n, p, lo, hi])
+            w.writerow([block, r["policy"], r["method"], "avg", "", r["avg_n"], r["avg"], "", ""])
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def per_target_plot(records: list[dict], path: Path, stamp: str) -> bool:
+    acc = defaultdict(lambda: [0, 0])
+    for r in records:
+        s, res = r["spec"], r["result"]
+        if s["kind"] == "switch" and "error" not in res and s["method"] in ("bare", "causeway"):
+            a = acc[(s["policy"], s["target"], s["method"])]
+            a[0] += int(res["success"])
+            a[1] += 1
+    if not acc:
+        return False
+    plt = _plt()
+    keys = sorted({(p, t) for p, t, _ in acc})
+    fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(keys)), 3.2))
+    for i, (p, t) in enumerate(keys):
+        for j, (m, color) in enumerate((("bare", "white"), ("causeway", "tab:blue"))):
+            k, n = acc.get((p, t, m), [0, 0])
+            if n:
+                rate, lo, hi = wilson(k, n)
+                ax.bar(i + (j - 0.5) * 0.38, 100 * rate, 0.36, color=color, edgecolor="black",
+                       yerr=[[100 * max(0.0, rate - lo)], [100 * max(0.0, hi - rate)]], capsize=2, label=m if i == 0 else None)
+    ax.set_xticks(range(len(keys)), [f"{p}\n{t}" for p, t in keys], fontsize=8)
+    ax.set_ylabel("switch success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"Per-target success (pooled){stamp}", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def escape_map_plot(records: list[dict], library, threshold: float, path: Path, stamp: str) -> list[dict]:
+    acc = defaultdict(lambda: [0, 0])
+    fgeo = defaultdict(list)
+    for r in records:
+        s, res = r["spec"], r["result"]
+        if s["kind"] != "escape" or "error" in res:
+            continue
+        key = (s["policy"], s["source"], int(s["timing"]))
+        a = acc[key + (s["target"],)]
+        a[0] += int(res["reached"])
+        a[1] += 1
+        fgeo[key].append(len(res["executable_set"]))
+    if not acc:
+        return []
+    states = sorted({k[:3] for k in acc})
+    tasks = list(library)
+    rows, grid = [], []
+    for st in states:
+        rates = [acc[st + (t,)][0] / acc[st + (t,)][1] if acc[st + (t,)][1] else float("nan") for t in tasks]
+        n_f = sum(1 for x in rates if x == x and x >= threshold)
+        geo = sum(fgeo[st]) / len(fgeo[st])
+        rows.append({"policy": st[0], "source": st[1], "step": st[2], "rates": dict(zip(tasks, rates)),
+                     "F_behavioural": n_f, "F_geometric_mean": geo})
+        grid.append(rates + [n_f / len(tasks)])
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(1.0 * len(tasks) + 3, 0.35 * len(states) + 1.5))
+    im = ax.imshow(grid, vmin=0, vmax=1, cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(tasks) + 1), tasks + ["|F(s)|/N"], rotation=30, fontsize=8)
+    ax.set_yticks(range(len(states)), [f"{p}:{a}@{t}" for p, a, t in states], fontsize=7)
+    for i, row in enumerate(rows):
+        ax.text(len(tasks), i, f"{row['F_behavioural']} ({row['F_geometric_mean']:.1f})", ha="center", va="center",
+                fontsize=7, color="red" if row["F_behavioural"] <= 1 else "white")
+    fig.colorbar(im, ax=ax, label="reach rate")
+    ax.set_title(f"Escape map: behavioural |F(s)| (geometric Eq. 3 mean){stamp}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return rows
+
+
+def tolerance_plot(records: list[dict], path: Path, stamp: str) -> list[dict]:
+    acc = defaultdict(lambda: [0, 0])
+    for r in records:
+        s, res = r["spec"], r["result"]
+        if s["kind"] != "tolerance" or "error" in res:
+            continue
+        a = acc[(s["policy"], s["probe"]["component"], s["target"], float(s["probe"]["offset"]))]
+        a[0] += int(res["success"])
+        a[1] += 1
+    if not acc:
+        return []
+    comps = [c for c in ("position", "approach", "roll", "gripper") if any(k[1] == c for k in acc)]
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(comps), figsize=(3.2 * len(comps), 2.8), squeeze=False)
+    unit = {"position": "m", "approach": "deg", "roll": "rad", "gripper": "closure"}
+    rows = []
+    for ax, c in zip(axes[0], comps):
+        for (p, t) in sorted({(k[0], k[2]) for k in acc if k[1] == c}):
+            xs = sorted(k[3] for k in acc if k[:3] == (p, c, t))
+            ys = [acc[(p, c, t, x)][0] / acc[(p, c, t, x)][1] for x in xs]
+            ax.plot(xs, [100 * y for y in ys], marker="o", lw=1, label=f"{p}:{t}")
+            rows += [{"policy": p, "component": c, "task": t, "offset": x, "k": acc[(p, c, t, x)][0],
+                      "n": acc[(p, c, t, x)][1]} for x in xs]
+        ax.set_xlabel(f"{c} offset ({unit[c]})")
+        ax.set_ylim(-5, 105)
+        ax.set_ylabel("success (%)")
+    axes[0][0].legend(fontsize=6)
+    fig.suptitle(f"Entry-basin tolerance around T*{stamp}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return rows
+
+
+def gate_plot(records: list[dict], path: Path, stamp: str) -> bool:
+    gate = [r for r in records if r["spec"]["kind"] == "gate" and "error" not in r["result"]]
+    if not gate:
+        return False
+    plt = _plt()
+    layers = list(gate[0]["result"]["layers"])
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3))
+    d = [r["result"]["hand_object_m"] * 1000 for r in gate]
+    axes[0].scatter(d, [max(r["result"]["delta_a_m"], 1e-9) for r in gate], s=8, color="black", label="‖Δa‖ (m)")
+    for L in layers:
+        axes[0].scatter(d, [max(r["result"]["layers"][L]["delta_h"], 1e-9) for r in gate], s=6, label=f"‖Δh‖ {L.split('.')[-1]}")
+        axes[1].scatter(d, [r["result"]["layers"][L].get("write_alignment", float("nan")) for r in gate], s=6,
+                        label=f"write @ {L.split('.')[-1]}")
+    axes[1].scatter(d, [r["result"]["caa"].get("alignment", float("nan")) for r in gate], s=6, marker="x",
+                    color="red", label="CAA direction")
+    axes[0].set_yscale("log")
+    for ax in axes:
+        ax.set_xlabel("hand–object distance (mm)")
+        ax.invert_xaxis()
+        ax.legend(fontsize=6)
+    axes[0].set_title("instruction effect (gate)", fontsize=9)
+    axes[1].set_title("cos(decoded motion change, u^p)", fontsize=9)
+    fig.suptitle(f"Gate curve per layer{stamp}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def build_report(results: str | Path, out_dir: str | Path, command: str = "") -> Path:
+    from causeway_core.eval.config import load_eval_config
+    from causeway_core.tasks import load_task_library as tasks
+
+    library = tasks()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    records = list(ResultsFile(results).records())
+    if not records:
+        raise SystemExit(f"{results}: no trial records")
+    dev = any(r["result"].get("dev_untrained") for r in records)
+    errors = sum(1 for r in records if "error" in r["result"])
+    stamp = " — UNTRAINED dev policy: NOT RESULTS" if dev else ""
+    name = Path(results).stem
+    md = [f"# Evaluation report: {name}\n\n"]
+    if dev:
+        md.append("> **Development run with an UNTRAINED policy (DEV_UNTRAINED bundle). These numbers are "
+                  "meaningless and are not results.**\n\n")
+    md.append(f"Source: `{results}` ({len(records)} trial records, {errors} errored trials excluded).\n")
+    if command:
+        md.append(f"Report command: `{command}`\n")
+    meta = Path(str(results) + ".meta.jsonl")
+    if meta.is_file():
+        md.append("\nSweep commands (from the meta file):\n\n")
+        for line in meta.read_text().splitlines():
+            import json
+
+            m = json.loads(line)
+            md.append(f"- `{m['command']}` (git {str(m.get('git_commit'))[:10]}, {m['backend']} x{m['workers']})\n")
+    csv_path = out / f"{name}_table.csv"
+    if csv_path.exists():
+        csv_path.unlink()
+    for same, title in ((False, "Table I (cross-object pairs)"), (True, "Same-object pairs (H4: plate ↔ shelf)")):
+        rows = switch_table(records, library, same)
+        if rows:
+            md.append("\n" + table_markdown(rows, title))
+            write_csv(rows, csv_path, "same_object" if same else "cross_object")
+    figs = []
+    if per_target_plot(records, out / f"{name}_per_target.png", stamp):
+        figs.append(f"{name}_per_target.png")
+    threshold = load_eval_config().diagnostics.escape_threshold
+    esc = escape_map_plot(records, library, threshold, out / f"{name}_escape_map.png", stamp)
+    if esc:
+        figs.append(f"{name}_escape_map.png")
+        md.append("\n### Escape map\n\n| policy | source | step | " + " | ".join(library) + " | |F(s)| behav. | |F(s)| geom. |\n|"
+                  + "---|" * (len(library) + 5) + "\n")
+        for r in esc:
+            md.append(f"| {r['policy']} | {r['source']} | {r['step']} | " + " | ".join(
+                "--" if v != v else f"{100 * v:.0f}" for v in r["rates"].values())
+                + f" | {r['F_behavioural']} | {r['F_geometric_mean']:.2f} |\n")
+    tol = tolerance_plot(records, out / f"{name}_tolerance.png", stamp)
+    if tol:
+        figs.append(f"{name}_tolerance.png")
+    if gate_plot(records, out / f"{name}_gate.png", stamp):
+        figs.append(f"{name}_gate.png")
+        from causeway_core.eval.diagnostics import choose_write_site
+
+        for label in sorted({r["spec"]["policy"] for r in records if r["spec"]["kind"] == "gate"}):
+            c = choose_write_site(records, label)
+            md.append(f"\n### Write site from data ({label})\n\nChosen: `{c['write_site']}` — {c['criterion']}; "
+                      f"{c['n_gated_states']} gated states of {c['n_gate_trials']}"
+                      + (f" ({c['fallback']})" if c["fallback"] else "") + ".\n")
+    if figs:
+        md.append("\n### Figures\n\n" + "".join(f"![{f}]({f})\n" for f in figs))
+    md_path = out / f"{name}.md"
+    md_path.write_text("".join(md))
+    return md_path
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="causeway report", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", help="JSONL results file written by causeway eval")
+    ap.add_argument("--out", default=None, help="output folder (default: beside the results file)")
+    args = ap.parse_args(argv)
+    out = args.out or str(Path(args.results).parent)
+    path = build_report(args.results, out, "causeway report " + " ".join(argv))
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
