@@ -164,7 +164,9 @@ class XArmDriverNode(Node):
             elapsed = time.monotonic() - self._t_started
             self.get_logger().info(
                 f"ran {elapsed:.1f} s: {self.servo_ticks} servo ticks, {self.core.servo_commands} servo targets, "
-                f"{self.core.limited_steps} step-limited, {self.servo_overruns} overruns"
+                f"{self.core.limited_steps} step-limited, {self.servo_overruns} overruns, "
+                f"{self.core.rejected_trajectories} trajectories rejected, {self.core.stale_holds} stale holds"
+                + (f", fault: {self.core.fault.cause}" if self.core.fault else "")
             )
         self.core.shutdown()
 

@@ -8,8 +8,10 @@ Pieces, each usable and testable alone:
   trajectory's ``time_from_start`` is measured from its receipt; positions are interpolated
   linearly between points (JTC with positions only), starting from the channel's current
   setpoint; a newer trajectory replaces the old one; an empty trajectory (no points) means stop and
-  hold; a trajectory that is still running but has not been refreshed for ``stale_command_s`` is
-  abandoned (hold) — the producer died or stalled.
+  hold; a motion still in progress (its last point not yet reached, by time or — under the step
+  limit — by the arm) with no new trajectory for ``stale_command_s`` is abandoned (hold): the
+  producer died or stalled. So ``stale_command_s`` must exceed the producer's period (policy_node:
+  0.1 s) and bounds how long one unrefreshed trajectory may run.
 * :class:`ArmServoStreamer` — per servo tick, the target sent with ``set_servo_angle_j`` (rad),
   rate-limited to ``max_step_per_tick_rad`` per joint (the whole step vector scaled, so the joint
   space path keeps its direction) and kept inside the joint limits minus the safety margin; while
@@ -33,7 +35,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -420,6 +422,9 @@ class XArmDriverCore:
         self.gripper = GripperCommander(config.stale_command_s, config.gripper_deadband_pulse)
         self.fault: FaultRecord | None = None
         self._pending_controller_error: tuple[int, int] | None = None
+        self._pending_lock = threading.Lock()  # the SDK calls back from its report thread
+        self.rejected_trajectories = 0
+        self.stale_holds = 0
         self._reported: set[str] = set()
         self.reading: JointReading | None = None
         self.gripper_pulse: float | None = None
@@ -496,10 +501,13 @@ class XArmDriverCore:
             err, warn = int(data.get("error_code", 0)), int(data.get("warn_code", 0))
         except (TypeError, ValueError, AttributeError):
             err, warn = -1, 0
-        self._pending_controller_error = (err, warn)
+        with self._pending_lock:
+            if self._pending_controller_error is None or err:  # never let a later warning hide an error
+                self._pending_controller_error = (err, warn)
 
     def _check_controller_report(self) -> None:
-        pending, self._pending_controller_error = self._pending_controller_error, None
+        with self._pending_lock:
+            pending, self._pending_controller_error = self._pending_controller_error, None
         if pending is None:
             return
         err, warn = pending
@@ -543,8 +551,8 @@ class XArmDriverCore:
             try:
                 self.arm.on_trajectory(joint_names, points, now)
             except TrajectoryRejected as exc:
-                self._once(f"arm_reject:{type(exc).__name__}:{str(exc).split(':')[0]}", "warn",
-                           f"arm trajectory rejected, holding: {exc}")
+                self.rejected_trajectories += 1
+                self._once(f"arm_reject:{str(exc).split(':')[0]}", "warn", f"arm trajectory rejected, holding: {exc}")
                 return f"rejected: {exc}"
             return "hold" if not points else "accepted"
 
@@ -557,6 +565,7 @@ class XArmDriverCore:
             try:
                 self.gripper.on_trajectory(joint_names, points, now, measured)
             except TrajectoryRejected as exc:
+                self.rejected_trajectories += 1
                 self._once("gripper_reject", "warn", f"gripper trajectory rejected, holding: {exc}")
                 return f"rejected: {exc}"
             return "hold" if not points else "accepted"
@@ -575,6 +584,7 @@ class XArmDriverCore:
             if command is None:
                 reason = self.arm.channel.hold_reason
                 if reason == "stale_commands" and reason_before != reason:
+                    self.stale_holds += 1
                     self._log("warn", f"no arm trajectory for {self.config.stale_command_s} s while moving: holding")
                 return None
             if command.limited:
