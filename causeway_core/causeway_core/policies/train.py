@@ -80,6 +80,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--output", default=None, help="checkpoint dir (default checkpoints/sim/<head>)")
     p.add_argument("--num-workers", type=int, default=0, help="dataset decoding workers")
     p.add_argument("--log-every", type=int, default=100)
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default 1 on CPU: oversubscribed shared cores train ~10x slower)")
     return p.parse_args(argv)
 
 
@@ -124,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     if steps < 1 or batch_size < 1:
         raise SystemExit("--steps and --batch-size must be positive")
     device = resolve_device(args.device)
+    if args.threads is not None or device.type == "cpu":
+        torch.set_num_threads(args.threads or 1)
     torch.manual_seed(args.seed)
     out_dir = Path(args.output or REPO_ROOT / "checkpoints" / "sim" / args.head)
 

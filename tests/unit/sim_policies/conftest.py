@@ -14,6 +14,17 @@ import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread():
+    """The CI/dev CPUs are shared; torch's default thread pool oversubscribes them badly."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
 TASKS = ("press the button", "put the bowl on the plate")
 STATE_NAMES = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint", "gripper"]
 
