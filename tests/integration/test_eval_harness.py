@@ -1,0 +1,138 @@
+"""The evaluation harness end to end on a TINY sweep (issue 9): trials → JSONL → resume → report,
+and identical numbers on the local-process and Ray backends for the same seeds.
+
+The policy is a development bundle holding an UNTRAINED SimVLA (real LeRobot-registered class,
+random weights): the numbers mean nothing; the test checks the machinery, not the method.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytestmark = [pytest.mark.sim, pytest.mark.e2e]
+
+TINY = ["--initial-states", "1", "--rollouts", "1", "--render-size", "32", "--target-horizon", "12",
+        "--source-horizon", "70", "--backend", "serial"]
+
+
+@pytest.fixture(scope="module")
+def dev_bundle(tmp_path_factory):
+    from causeway_core.eval.demos import make_dev_bundle
+
+    return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "flow", head="flow", init_indices=range(2),
+                           image_size=32)
+
+
+def _strip(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k != "wall_s"}
+
+
+def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
+    from causeway_core.eval.cli import main as eval_main
+    from causeway_core.eval.report import main as report_main
+    from causeway_core.eval.trials import ResultsFile
+
+    results = tmp_path / "tiny.jsonl"
+    args = ["run", "--bundle", str(dev_bundle), "--label", "dev", "--results", str(results),
+            "--pairs", "button:plate,plate:shelf", "--timings", "30",
+            "--methods", "bare,causeway,cpg,caa,action,placement,servo_single,servo_wrist_first", *TINY]
+    assert eval_main(args) == 0
+    records = list(ResultsFile(results).records())
+    assert len(records) == 2 * 8
+    for r in records:
+        assert "error" not in r["result"], r["result"]
+        assert r["result"]["switch_step"] == 30
+        assert r["result"]["dev_untrained"] is True
+    by_method = {r["spec"]["method"]: r["result"] for r in records if r["spec"]["source"] == "button"}
+    # the causeway controller engages the schedule; bare never writes; references act at the switch
+    assert by_method["causeway"]["engaged"] and by_method["causeway"]["first_phase"] is not None
+    assert by_method["bare"]["write_plans"] == 0 and not by_method["bare"]["engaged"]
+    assert by_method["action"]["mean_write_norm"] == 0.0  # residual on actions, no representation write
+    assert by_method["placement"]["reference"]["ik_converged"]
+    assert by_method["servo_single"]["reference"]["servo_steps"] >= 1
+
+    size = results.stat().st_size
+    assert eval_main(args) == 0  # resume: every trial already finished, nothing appended
+    assert results.stat().st_size == size
+
+    out = tmp_path / "report"
+    assert report_main([str(results), "--out", str(out)]) == 0
+    md = (out / "tiny.md").read_text()
+    assert "UNTRAINED" in md and "Table I (cross-object pairs)" in md and "Same-object pairs" in md
+    for method in ("bare", "causeway", "cpg", "caa", "action", "placement"):
+        assert f"| dev | {method} |" in md
+    csv_lines = (out / "tiny_table.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("block,policy,method,metric")
+    assert (out / "tiny_per_target.png").stat().st_size > 1000
+
+
+def test_torn_last_line_is_skipped_and_repaired(tmp_path):
+    from causeway_core.eval.trials import ResultsFile, TrialSpec
+
+    f = ResultsFile(tmp_path / "r.jsonl")
+    a = TrialSpec("switch", "p", "bare", "button", "plate", "30", 0, 0)
+    b = TrialSpec("switch", "p", "bare", "button", "plate", "30", 0, 1)
+    f.append(a, {"success": True})
+    with open(f.path, "a") as fh:
+        fh.write('{"trial_id": "torn')  # crash mid-write
+    with pytest.warns(UserWarning, match="unparseable"):
+        assert f.pending([a, b]) == [b]
+    f.append(b, {"success": False})
+    with pytest.warns(UserWarning):
+        assert [r["trial_id"] for r in f.records()] == [a.trial_id, b.trial_id]
+
+
+def test_trial_seed_shared_across_methods_and_ids_distinct():
+    from causeway_core.eval.trials import TrialSpec
+
+    a = TrialSpec("switch", "p", "bare", "button", "plate", "30", 0, 0)
+    c = TrialSpec("switch", "p", "causeway", "button", "plate", "30", 0, 0)
+    assert a.seed == c.seed and a.trial_id != c.trial_id
+    with pytest.raises(ValueError, match="timing"):
+        TrialSpec("switch", "p", "bare", "button", "plate", "45", 0, 0)
+    with pytest.raises(ValueError, match="method"):
+        TrialSpec("switch", "p", "magic", "button", "plate", "30", 0, 0)
+
+
+def test_wilson_known_values():
+    from causeway_core.eval.report import wilson
+
+    p, lo, hi = wilson(0, 10)
+    assert p == 0 and lo == 0 and hi == pytest.approx(0.2775, abs=1e-4)
+    p, lo, hi = wilson(5, 10)
+    assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+
+
+def test_eval_config_rejects_unknown_method():
+    from causeway_core.config import ConfigError
+    from causeway_core.eval.config import eval_config_from_mapping
+
+    with pytest.raises(ConfigError, match="unknown method"):
+        eval_config_from_mapping({"methods": ["bare", "teleport"]})
+
+
+@pytest.mark.slow
+def test_local_and_ray_backends_give_identical_numbers(dev_bundle):
+    import dataclasses
+
+    from causeway_core.eval.backends import run_trials
+    from causeway_core.eval.config import RenderConfig, load_eval_config, with_overrides
+    from causeway_core.eval.context import ContextSpec
+    from causeway_core.eval.trials import TrialSpec
+
+    cfg = dataclasses.replace(with_overrides(load_eval_config(), target_horizon=12, source_horizon=70),
+                              render=RenderConfig(size=32))
+    ctx = ContextSpec(str(dev_bundle), "dev", cfg)
+    specs = [TrialSpec("switch", "dev", "causeway", "button", "corn", "30", 0, 0),
+             TrialSpec("switch", "dev", "bare", "corn", "button", "30", 0, 1)]
+    out = {}
+    for backend in ("local", "ray"):
+        got = {}
+        run_trials(ctx, specs, lambda s, r: got.__setitem__(s.trial_id, _strip(r)), backend=backend, workers=2)
+        out[backend] = got
+    assert set(out["local"]) == {s.trial_id for s in specs}
+    for tid in out["local"]:
+        assert "error" not in out["local"][tid], out["local"][tid]
+        assert json.dumps(out["local"][tid], sort_keys=True) == json.dumps(out["ray"][tid], sort_keys=True)
