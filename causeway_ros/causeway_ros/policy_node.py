@@ -383,7 +383,9 @@ class PolicyNode(Node):
         self.status_pub.publish(msg)
 
     def destroy_node(self):
-        self._shutdown.set()
+        self._shutdown.set()  # the inference thread must be out of rclpy before the node goes
+        if self._inference.is_alive():
+            self._inference.join(timeout=10.0)
         return super().destroy_node()
 
 

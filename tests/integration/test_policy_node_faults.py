@@ -1,0 +1,167 @@
+"""policy_node under bad input (issue 7): separate process, real DDS, a fake robot in the test.
+
+Each case checks what the node did (commands, holds, status counts) and that it is still alive
+afterwards. The policy is an UNTRAINED development bundle: these tests are about the node's
+mechanics and the safety envelope, not about behaviour.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from support.fake_robot import FakeRobot
+
+REPO = Path(__file__).resolve().parents[2]
+INSTALL = REPO / "ros2_ws" / "install"
+
+pytestmark = [pytest.mark.ros, pytest.mark.models, pytest.mark.slow]
+
+POLICY_NODE = INSTALL / "causeway_ros" / "lib" / "causeway_ros" / "policy_node"
+PARAMS = REPO / "hardware_config" / "config" / "policy_node.yaml"
+
+
+def start_node(bundle: Path, env: dict, log: Path, **params) -> subprocess.Popen:
+    args = [str(POLICY_NODE), "--ros-args", "--params-file", str(PARAMS), "-p", f"policy:={bundle}",
+            "-p", "device:=cpu"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    env = dict(env, PYTHONPATH=f"{REPO / 'tests'}{os.pathsep}{env.get('PYTHONPATH', '')}")
+    return subprocess.Popen(args, env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+
+
+def stop(proc: subprocess.Popen) -> int:
+    proc.send_signal(2)
+    try:
+        return proc.wait(20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return -9
+
+
+def non_empty(cmds, since: float) -> list:
+    return [m for t, m in cmds if t >= since and m.points]
+
+
+def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log)
+    robot = FakeRobot()
+    try:
+        # Up and streaming: an instruction of the library → commands flow, status says which task.
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, 0)) >= 5, 120), log.read_text()
+        s = robot.last_status()
+        assert s.target_task == "plate" and s.instruction_known
+
+        # Unknown instruction: runs bare, says so, keeps commanding.
+        robot.instruct("dance the tango")
+        assert robot.spin_until(lambda: robot.last_status().instruction == "dance the tango", 20)
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), log.read_text()
+        s = robot.last_status()
+        assert not s.instruction_known and s.target_task == "" and s.mode in ("bare", "hold")
+
+        # A 10 kB instruction: rejected with a message, the previous instruction stays in force.
+        robot.instruct("x" * 10_000)
+        assert robot.spin_until(lambda: "rejected" in robot.last_status().message, 20)
+        assert robot.spin_until(lambda: robot.last_status().instruction == "dance the tango", 20)
+
+        # A burst of 100 instructions in one second: all handled, the last one wins.
+        texts = ["press the button", "put the corn in the drawer", "put the bowl on the shelf"]
+        for i in range(100):
+            robot.instruct(texts[i % 3] if i < 99 else "put the bowl on the plate")
+            robot.spin_for(0.01)
+        assert robot.spin_until(lambda: robot.last_status().instruction == "put the bowl on the plate"
+                                and robot.last_status().target_task == "plate", 30)
+        assert proc.poll() is None
+
+        # Stale joint states: an empty (hold) trajectory, no motion commands while stale, counted.
+        before = robot.rejections().get("stale_joint_states", 0)
+        robot.publish["joints"] = False
+        t_off = time.monotonic()
+        robot.spin_for(1.5)
+        held = [m for tt, m in robot.arm_cmds if tt >= t_off and not m.points]
+        assert held, "no hold (empty trajectory) sent when joint states went stale"
+        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
+        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        assert robot.rejections().get("stale_joint_states", 0) > before
+        robot.publish["joints"] = True
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+
+        # A camera stops: the same.
+        robot.publish["wrist"] = False
+        t_off = time.monotonic()
+        robot.spin_for(1.5)
+        assert robot.rejections().get("stale_images", 0) > 0
+        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
+        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        robot.publish["wrist"] = True
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+
+        # Outside the workspace (elbow folded: TCP behind the base, x < 0.10 m): every command
+        # rejected, arm held.
+        robot.q = robot.q.copy()
+        robot.q[2] += 0.9
+        before = robot.rejections().get("workspace", 0)
+        t = time.monotonic()
+        assert robot.spin_until(lambda: robot.rejections().get("workspace", 0) > before + 2, 60), robot.rejections()
+        assert not non_empty(robot.arm_cmds, t + 0.5)
+        robot.q[2] -= 0.9
+
+        # ~/stop holds until ~/resume.
+        from std_srvs.srv import Trigger
+
+        stop_cli = robot.node.create_client(Trigger, "/policy_node/stop")
+        resume_cli = robot.node.create_client(Trigger, "/policy_node/resume")
+        assert stop_cli.wait_for_service(timeout_sec=10)
+        fut = stop_cli.call_async(Trigger.Request())
+        assert robot.spin_until(fut.done, 10) and fut.result().success
+        t = time.monotonic()
+        robot.spin_for(1.0)
+        assert not non_empty(robot.arm_cmds, t + 0.2)
+        assert robot.last_status().mode == "hold"
+        fut = resume_cli.call_async(Trigger.Request())
+        assert robot.spin_until(fut.done, 10) and fut.result().success
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60)
+
+        assert proc.poll() is None, log.read_text()
+        text = log.read_text()
+        assert text.count("[stale_joint_states]") == 1, "a cause must be logged once, not per message"
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
+def test_nan_chunks_hold_the_arm_and_the_node_lives(dev_bundle, ros_env, tmp_path):
+    bundle = tmp_path / "nan-bundle"
+    shutil.copytree(dev_bundle, bundle)
+    meta = yaml.safe_load((bundle / "causeway.yaml").read_text())
+    meta["adapter"] = "support.nan_policy:nan_decoder"
+    (bundle / "causeway.yaml").write_text(yaml.safe_dump(meta))
+    log = tmp_path / "policy_node.log"
+    proc = start_node(bundle, ros_env, log, initial_instruction="press the button")
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: robot.rejections().get("bad_chunk", 0) >= 3 or proc.poll() is not None, 180), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        assert not non_empty(robot.arm_cmds, 0), "a NaN chunk produced a motion command"
+        assert any(not m.points for _, m in robot.arm_cmds), "no hold sent"
+        assert "NaN" in log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]

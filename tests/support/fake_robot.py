@@ -1,0 +1,107 @@
+"""A fake xArm + cameras on DDS, in the test process (for the policy node's integration tests)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+HOME_Q = [0.0, -0.63153, -0.83315, 0.0, 1.46468, 0.0]  # hardware_config/config/robot.yaml home
+
+
+class FakeRobot:
+    """Publishes what the arm and cameras would (joint states 50 Hz, images + objects 10 Hz) from
+    the test process, with switches to make any input go stale; records what the node sends."""
+
+    def __init__(self, q=HOME_Q):
+        import rclpy
+        import rclpy.executors
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from sensor_msgs.msg import Image, JointState
+        from std_msgs.msg import String
+        from trajectory_msgs.msg import JointTrajectory
+
+        from causeway_msgs.msg import ObjectPoses, Status
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("fake_robot", context=self.ctx)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.q = np.array(q, dtype=float)
+        self.publish = {"joints": True, "front": True, "wrist": True}
+        self.arm_cmds: list[tuple[float, object]] = []
+        self.statuses: list = []
+        self.joint_pub = self.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.image_pubs = {c: self.node.create_publisher(Image, f"/camera/{c}/image_raw", qos_profile_sensor_data)
+                           for c in ("front", "wrist")}
+        self.objects_pub = self.node.create_publisher(ObjectPoses, "/causeway/objects", 10)
+        self.instruction_pub = self.node.create_publisher(String, "/causeway/instruction", reliable)
+        self.node.create_subscription(JointTrajectory, "/xarm6_traj_controller/joint_trajectory",
+                                      lambda m: self.arm_cmds.append((time.monotonic(), m)), reliable)
+        self.node.create_subscription(Status, "/causeway/status", self.statuses.append, reliable)
+        rng = np.random.default_rng(0)
+        self.image = rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)
+        self._k = 0
+        self.node.create_timer(0.02, self._tick)
+
+    def _tick(self):
+        from geometry_msgs.msg import Pose
+        from sensor_msgs.msg import Image, JointState
+
+        from causeway_msgs.msg import ObjectPoses
+
+        stamp = self.node.get_clock().now().to_msg()
+        if self.publish["joints"]:
+            js = JointState(name=["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint"])
+            js.header.stamp = stamp
+            js.position = [float(x) for x in self.q] + [0.0]
+            self.joint_pub.publish(js)
+        self._k += 1
+        if self._k % 5:
+            return
+        for cam, pub in self.image_pubs.items():
+            if self.publish[cam]:
+                img = Image(height=224, width=224, encoding="rgb8", step=224 * 3)
+                img.header.stamp = stamp
+                img.data = self.image.tobytes()
+                pub.publish(img)
+        objs = ObjectPoses(stamp=stamp)
+        for name, xyz in {"button": (0.26, -0.12, 0.04), "bowl": (0.40, 0.08, 0.02), "plate": (0.27, 0.30, 0.01),
+                          "shelf": (0.55, 0.30, 0.12), "corn": (0.47, -0.10, 0.02), "drawer": (0.47, -0.36, 0.05)}.items():
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = xyz
+            pose.orientation.w = 1.0
+            objs.names.append(name)
+            objs.poses.append(pose)
+        self.objects_pub.publish(objs)
+
+    def instruct(self, text: str) -> None:
+        from std_msgs.msg import String
+
+        self.instruction_pub.publish(String(data=text))
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self.executor.spin_once(timeout_sec=0.01)
+            if predicate():
+                return True
+        return False
+
+    def last_status(self):
+        return self.statuses[-1] if self.statuses else None
+
+    def rejections(self) -> dict[str, int]:
+        s = self.last_status()
+        return dict(zip(s.rejection_causes, s.rejection_counts)) if s else {}
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.ctx)
