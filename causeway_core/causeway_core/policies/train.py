@@ -57,7 +57,7 @@ PRESETS = {
     "cpu-small": TrainPreset(image_size=32, dim_model=64, dim_action=64, n_heads=4, n_context_layers=1,
                              n_decoder_layers=2, write_layer=1, steps=300, batch_size=16, lr=5e-4,
                              warmup_steps=20, shift_px=2),
-    "gpu": TrainPreset(image_size=96, dim_model=128, dim_action=128, n_heads=4, n_context_layers=2,
+    "gpu": TrainPreset(image_size=80, dim_model=128, dim_action=128, n_heads=4, n_context_layers=2,
                        n_decoder_layers=4, write_layer=2, steps=12000, batch_size=128, lr=3e-4,
                        warmup_steps=500, shift_px=4),
 }

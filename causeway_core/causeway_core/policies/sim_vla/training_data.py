@@ -13,6 +13,7 @@ train on exactly the same frames; it records the hash of the dataset it came fro
 from __future__ import annotations
 
 import hashlib
+import lzma
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,11 +74,19 @@ class FrameTable:
         return batch
 
     def save(self, path: str | Path) -> None:
-        torch.save(self.__dict__, path)
+        """torch.save of the table with each camera's uint8 frames LZMA-compressed (rendered frames
+        of one scene compress ~10x, which lets the table travel to a training machine)."""
+        data = dict(self.__dict__)
+        data["images"] = {k: (tuple(v.shape), lzma.compress(v.contiguous().numpy().tobytes(), preset=6))
+                          for k, v in self.images.items()}
+        torch.save(data, path)
 
     @staticmethod
     def load(path: str | Path) -> "FrameTable":
-        return FrameTable(**torch.load(path, weights_only=False))
+        data = torch.load(path, weights_only=False)
+        data["images"] = {k: torch.frombuffer(bytearray(lzma.decompress(blob)), dtype=torch.uint8).reshape(shape)
+                          for k, (shape, blob) in data["images"].items()}
+        return FrameTable(**data)
 
 
 def random_shift(x: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:

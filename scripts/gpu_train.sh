@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Train the three sim heads on a GPU machine that has torch but not the project's venv (the lent
+# device machine). Inputs travel in .carry/ (git-ignored):
+#   .carry/wheels/*.whl              lerobot 0.6.1 + its pure-Python deps (+ transformers 5.5.4)
+#   .carry/frames.pt                 FrameTable of data/sim_demos at the gpu preset's image size
+#                                    (causeway train --save-frames; records the dataset's sha256)
+#   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
+# Output: $OUT/checkpoints.tar with checkpoints/sim/{parallel,flow,diffusion}/
+# Usage (device): bash scripts/gpu_train.sh [STEPS]
+set -euo pipefail
+steps="${1:-}"
+out="${OUT:-/tmp/out}"
+mkdir -p "$out" /tmp/site
+python3 -m pip install -q --no-index --no-deps --target /tmp/site .carry/wheels/*.whl
+python3 -c "import cv2" 2>/dev/null || { mkdir -p /tmp/shim; echo '# shim: lerobot.policies imports cv2 (groot); training never calls it' > /tmp/shim/cv2.py; }
+export PYTHONPATH="/tmp/site:$PWD/causeway_core:/tmp/shim" HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+python3 -c "import torch, lerobot; print('torch', torch.__version__, 'lerobot', lerobot.__version__)"
+pids=()
+for head in parallel flow diffusion; do
+  python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
+    --frames .carry/frames.pt --instruction-embeddings .carry/instruction_embeddings.json \
+    --output "/tmp/ck/checkpoints/sim/$head" ${steps:+--steps "$steps"} --log-every 1000 \
+    > "$out/train_$head.log" 2>&1 &
+  pids+=($!)
+done
+status=0
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+tail -n 3 "$out"/train_*.log
+tar -C /tmp/ck -cf "$out/checkpoints.tar" checkpoints
+exit $status
