@@ -67,6 +67,7 @@ class _ChunkCursor:
     index: int  # next action to execute
     executed: int  # actions of this chunk executed so far
     plan: object  # causeway_core.controller.Plan
+    first_command_latency: float | None = None  # obs stamp -> first command of this chunk [s]
 
 
 class PolicyNode(Node):
@@ -294,6 +295,8 @@ class PolicyNode(Node):
         self._holding_reason = None
         self.arm_pub.publish(conv.arm_trajectory(verdict.command, self.dt))
         self.gripper_pub.publish(conv.gripper_trajectory(closure, self.dt))
+        if cursor.first_command_latency is None:
+            cursor.first_command_latency = self._now() - cursor.plan.obs_stamp
 
     # ------------------------------------------------------------------ inference thread
 
@@ -363,6 +366,8 @@ class PolicyNode(Node):
             if step.e_perp is not None:
                 msg.approach_error = [float(x) for x in step.e_perp]
             msg.roll_error = float(step.r or 0.0)
+        if cursor is not None and cursor.first_command_latency is not None:
+            msg.observation_to_command = float(cursor.first_command_latency)
         if plan is not None:
             msg.channel_names = list(plan.gains)
             msg.channel_gains = [float(v) for v in plan.gains.values()]

@@ -27,6 +27,7 @@ float64[] channel_gains
 float64 write_norm
 
 float64 decode_latency      # wall time of the last chunk decode [s]
+float64 observation_to_command  # observation stamp of the chunk in use -> its first command sent [s]
 uint32 chunk_index          # chunks decoded since the node started
 
 # Safety envelope: rejections since start, one entry per cause.
