@@ -200,6 +200,8 @@ def quat_xyzw_from_matrix(R) -> np.ndarray:
     else:
         xyz = math.sin(0.5 * theta) * w / theta
     q = np.array([xyz[0], xyz[1], xyz[2], math.cos(0.5 * theta)])
+    if q[3] < 0:  # θ a hair past π from rounding: -q is the same rotation with w ≥ 0
+        q = -q
     return q / np.linalg.norm(q)
 
 
