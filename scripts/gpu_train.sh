@@ -6,9 +6,9 @@
 #                                    (causeway train --save-frames; records the dataset's sha256)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
 # Output: $OUT/checkpoints.tar with checkpoints/sim/{parallel,flow,diffusion}/
-# Usage (device): bash scripts/gpu_train.sh [STEPS]
+# Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
-steps="${1:-}"
+budget="${1:-420}"
 out="${OUT:-/tmp/out}"
 mkdir -p "$out" /tmp/site
 python3 -m pip install -q --no-index --no-deps --target /tmp/site .carry/wheels/*.whl
@@ -20,7 +20,7 @@ pids=()
 for head in parallel flow diffusion; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames .carry/frames.pt --instruction-embeddings .carry/instruction_embeddings.json \
-    --output "/tmp/ck/checkpoints/sim/$head" ${steps:+--steps "$steps"} --log-every 1000 \
+    --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done

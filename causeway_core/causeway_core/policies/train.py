@@ -80,6 +80,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--output", default=None, help="checkpoint dir (default checkpoints/sim/<head>)")
     p.add_argument("--num-workers", type=int, default=0, help="dataset decoding workers")
     p.add_argument("--log-every", type=int, default=100)
+    p.add_argument("--time-budget-s", type=float, default=None,
+                   help="wall-clock budget (data loading included): fewer steps if the rate needs it")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default 1 on CPU: oversubscribed shared cores train ~10x slower)")
     return p.parse_args(argv)
@@ -164,7 +166,16 @@ def main(argv: list[str] | None = None) -> int:
     t_train = time.time()
     recent: list[float] = []
     history = []
-    for step in range(steps):
+    budget_note = ""
+    step = 0
+    while step < steps:
+        if args.time_budget_s and step == 50:  # fit the run (and its LR schedule) into the budget
+            rate = 50 / max(time.time() - t_train, 1e-9)
+            fit = 50 + int(max(0.0, args.time_budget_s - (time.time() - t0)) * rate)
+            if fit < steps:
+                budget_note = f"steps cut from {steps} to {fit} to fit --time-budget-s {args.time_budget_s:g}"
+                print(f"[train] {budget_note} ({rate:.1f} steps/s)", flush=True)
+                steps = fit
         for g in opt.param_groups:
             g["lr"] = lr_at(step)
         batch = pre(table.sample(batch_size, CHUNK_SIZE, gen, device, shift_px=preset.shift_px))
@@ -179,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
             mean = sum(recent) / len(recent)
             history.append({"step": step + 1, "loss_mean_last100": mean})
             print(f"[train] step {step + 1}/{steps} loss {mean:.4f} ({time.time() - t_train:.0f}s)", flush=True)
+        step += 1
     train_s = time.time() - t_train
     final_loss = sum(recent) / len(recent)
 
@@ -200,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         "config": args.config,
         "preset": preset.__dict__,
         "steps": steps,
+        "steps_note": budget_note,
         "batch_size": batch_size,
         "seed": args.seed,
         "dataset": dataset_desc,

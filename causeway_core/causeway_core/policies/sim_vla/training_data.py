@@ -74,18 +74,40 @@ class FrameTable:
         return batch
 
     def save(self, path: str | Path) -> None:
-        """torch.save of the table with each camera's uint8 frames LZMA-compressed (rendered frames
-        of one scene compress ~10x, which lets the table travel to a training machine)."""
+        """torch.save of the table, each camera's uint8 frames LZMA-compressed in "step order"
+        (frame k of every episode of a task next to each other: nearly identical renders, so the
+        compressor sees the repetition), which lets the table travel to a training machine."""
         data = dict(self.__dict__)
-        data["images"] = {k: (tuple(v.shape), lzma.compress(v.contiguous().numpy().tobytes(), preset=6))
-                          for k, v in self.images.items()}
+        order = self._step_order()
+        data["images"] = {
+            k: (tuple(v.shape), torch.frombuffer(bytearray(lzma.compress(v[order].contiguous().numpy().tobytes(),
+                                                                          preset=6)), dtype=torch.uint8))
+            for k, v in self.images.items()
+        }
+        data["image_order"] = order
         torch.save(data, path)
+
+    def _step_order(self) -> torch.Tensor:
+        end = self.episode_end
+        start = torch.zeros_like(end)
+        bounds = torch.unique(end)
+        for s, e in zip(torch.cat([bounds.new_zeros(1), bounds[:-1]]).tolist(), bounds.tolist()):
+            start[s:e] = s
+        step = torch.arange(len(end)) - start
+        key = self.task_index.long() * (10 ** 6) + step  # tasks, then steps; stable within a key
+        return torch.argsort(key, stable=True)
 
     @staticmethod
     def load(path: str | Path) -> "FrameTable":
         data = torch.load(path, weights_only=False)
-        data["images"] = {k: torch.frombuffer(bytearray(lzma.decompress(blob)), dtype=torch.uint8).reshape(shape)
-                          for k, (shape, blob) in data["images"].items()}
+        order = data.pop("image_order")
+        images = {}
+        for k, (shape, blob) in data["images"].items():
+            packed = torch.frombuffer(bytearray(lzma.decompress(blob.numpy().tobytes())), dtype=torch.uint8)
+            frames = torch.empty(shape, dtype=torch.uint8)
+            frames[order] = packed.reshape(shape)
+            images[k] = frames
+        data["images"] = images
         return FrameTable(**data)
 
 
