@@ -5,7 +5,7 @@
 #   .carry/frames.pt                 FrameTable of data/sim_demos at the gpu preset's image size
 #                                    (causeway train --save-frames; records the dataset's sha256)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
-# Output: $OUT/checkpoints.tar with checkpoints/sim/{parallel,flow,diffusion}/
+# Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
 budget="${1:-420}"
@@ -27,5 +27,5 @@ done
 status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
-tar -C /tmp/ck -cf "$out/checkpoints.tar" checkpoints
+for head in parallel flow diffusion; do tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"; done
 exit $status
