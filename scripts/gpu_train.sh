@@ -9,6 +9,7 @@
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
 budget="${1:-420}"
+heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
 out="${OUT:-/tmp/out}"
 mkdir -p "$out" /tmp/site
 python3 -m pip install -q --no-index --no-deps --target /tmp/site .carry/wheels/*.whl
@@ -17,7 +18,7 @@ export PYTHONPATH="/tmp/site:$PWD/causeway_core:/tmp/shim" HF_HUB_OFFLINE=1 PYTH
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 python3 -c "import torch, lerobot; print('torch', torch.__version__, 'lerobot', lerobot.__version__)"
 pids=()
-for head in parallel flow diffusion; do
+for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames .carry/frames.pt --instruction-embeddings .carry/instruction_embeddings.json \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
@@ -27,5 +28,5 @@ done
 status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
-for head in parallel flow diffusion; do tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"; done
+for head in $heads; do tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"; done
 exit $status
