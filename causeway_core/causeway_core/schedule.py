@@ -7,7 +7,8 @@ Phases (one policy step = one call of :meth:`EngagementSchedule.step`, 10 Hz):
 * ``RELEASE``  — only the gripper channel (gain α_g): entered at the switch when the gripper is
                  not open and the hand does not hold o_B (it holds o_A ≠ o_B, or is closed empty),
                  and whenever a closure happens outside the neighbourhood of T* (the re-open
-                 branch). Ends when the measured opening 1 − closure exceeds ḡ; the return then
+                 branch). For a press task (no grasp: the button) a closed EMPTY hand is part of
+                 its own demonstrations, so only a hand holding something is released there. Ends when the measured opening 1 − closure exceeds ḡ; the return then
                  resumes the phase it interrupted (PREPOINT at the switch).
 * ``PREPOINT`` — position target p0 (Eq. 17), orientation target R*; position, approach-axis and
                  tapered roll channels (Eq. 15). Once p0 is reached and the axis aligned
@@ -174,6 +175,16 @@ class EngagementSchedule:
             self._latched[ref] = np.array(objects[ref], dtype=float)
         return target.world_pose({ref: self._latched[ref]})
 
+    def _release_needed(self, g: GripperState) -> bool:
+        """Open the hand first? When it holds something (o_A ≠ o_B: Sec. IV-B), and — for a
+        pick-and-place target — when it is closed empty (a premature grasp). A press task's own
+        demonstrations close the empty hand (the closed fingertips press), so for it a closed
+        empty hand is a demonstrated state, not a reason to release."""
+        assert self.task is not None
+        if g.is_open:
+            return False
+        return g.holding or self.task.has_grasp
+
     def _holds_target_object(self, g: GripperState) -> bool:
         assert self.task is not None
         return self.task.has_grasp and g.holding and g.held_object == self.task.manipulated_object
@@ -203,7 +214,7 @@ class EngagementSchedule:
         if self._holds_target_object(g):
             self._branch = CLOSED_PHASE
             self._enter(Phase.PREPOINT, "holding o_B: closed-gripper branch")
-        elif not g.is_open:
+        elif self._release_needed(g):
             self._branch = OPEN_PHASE
             self._resume = Phase.PREPOINT
             self._enter(Phase.RELEASE, "gripper not open at the switch (holding o_A or closed)")
@@ -258,7 +269,7 @@ class EngagementSchedule:
                     if self._grasp_steps >= cfg.early_handoff_steps:
                         self._enter(Phase.HANDOFF, "early handoff: non-empty grasp inside the neighbourhood")
                         break
-                elif not nb:
+                elif not nb and self._release_needed(gripper):
                     self._grasp_steps = 0
                     self._resume = phase
                     self._enter(Phase.RELEASE, "closure outside the neighbourhood: re-open")

@@ -263,3 +263,21 @@ def test_mismatched_inputs_rejected():
         EngagementSchedule(LIB["corn"], TARGETS, GAINS, CFG)
     with pytest.raises(ValueError, match="closed-phase target"):
         EngagementSchedule(LIB["plate"], TaskTargets("plate", {OPEN_PHASE: TARGETS[OPEN_PHASE]}), GAINS, CFG)
+
+
+BUTTON = np.array([0.26, -0.12, 0.04])
+BUTTON_TARGETS = TaskTargets("button", {OPEN_PHASE: ReentryTarget(
+    "button", OPEN_PHASE, "button", np.array([0.0, 0.0, 0.11]), R_DOWN, "contact-distance-karcher-v1",
+    0.12, 1, 0, 0.0, 0.0)})
+
+
+def test_press_task_keeps_a_closed_empty_hand_but_releases_a_held_object():
+    objs = dict(OBJ, button=BUTTON)
+    s = EngagementSchedule(LIB["button"], BUTTON_TARGETS, GAINS, CFG, None)
+    out = s.step(FAR, R_DOWN, CLOSED_EMPTY, objs)  # closed empty: how the button demos press
+    assert out.phase is Phase.PREPOINT
+    assert s.step(FAR + [0.02, 0, 0], R_DOWN, CLOSED_EMPTY, objs).phase is Phase.PREPOINT  # no re-open
+    g, held = holding_at(FAR)  # the bowl in the hand: it must go first
+    s2 = EngagementSchedule(LIB["button"], BUTTON_TARGETS, GAINS, CFG, None)
+    out = s2.step(FAR, R_DOWN, g, dict(held, button=BUTTON))
+    assert out.phase is Phase.RELEASE and dict(out.gains) == {"gripper": GAINS.gripper}
