@@ -244,8 +244,9 @@ class GripperThresholds:
 
     open_max_closure    the hand counts as open when the measured closure is ≤ this;
     command_closed_min  a command ≥ this is a "close" command;
-    full_closure_min    a closed command whose fingers stopped below this closure has
-                        something in the hand (fingers stopped well short of fully closed);
+    full_closure_min    a close command whose fingers stopped more than (1 − this) short of the
+                        commanded closure has something in the hand (for a full close: fingers
+                        stopped below this closure);
     stall_tolerance     when the previous closure is known, the fingers count as stopped when
                         the closure changed by at most this between consecutive steps;
     hold_radius_m       the held object is the nearest named object to the TCP within this.

@@ -116,9 +116,9 @@ def gripper_state(
     """Classify the gripper from measured and commanded closure (both in [0, 1]).
 
     holding ⇔ command ≥ ``command_closed_min`` ∧ ``open_max_closure`` < closure <
-    ``full_closure_min`` ∧ (if ``previous_closure`` is given) |closure − previous| ≤
-    ``stall_tolerance`` — i.e. the fingers were told to close and stopped well short of fully
-    closed. Without ``previous_closure`` a closing gripper passing through mid-stroke is briefly
+    command − (1 − ``full_closure_min``) ∧ (if ``previous_closure`` is given) |closure −
+    previous| ≤ ``stall_tolerance`` — i.e. the fingers were told to close and stopped well short
+    of where they were told to go. Without ``previous_closure`` a closing gripper passing through mid-stroke is briefly
     read as holding; callers that have the previous step's closure should pass it.
     """
     for name, value in (("closure", closure), ("command", command)):
@@ -126,10 +126,11 @@ def gripper_state(
             raise ValueError(f"gripper {name} must be in [0, 1], got {value!r}")
     c = min(1.0, max(0.0, float(closure)))
     cmd = min(1.0, max(0.0, float(command)))
-    holding = (
-        cmd >= thresholds.command_closed_min
-        and thresholds.open_max_closure < c < thresholds.full_closure_min
-    )
+    # Blocked: the fingers stopped more than (1 − full_closure_min) short of the COMMANDED closure
+    # (for a full close command: below full_closure_min). A partial close command that the
+    # fingers simply reached (an imitation policy's 0.6, say) is not a grasp.
+    short_of = cmd - (1.0 - thresholds.full_closure_min)
+    holding = cmd >= thresholds.command_closed_min and thresholds.open_max_closure < c < short_of
     if holding and previous_closure is not None:
         holding = abs(c - float(previous_closure)) <= thresholds.stall_tolerance
     name = None

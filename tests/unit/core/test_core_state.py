@@ -257,3 +257,16 @@ def test_executable_set_contracts_along_an_approach():
     assert executable_set(basins, LIB, mid, R_DOWN, OPEN, OBJECTS) == ("plate",)
     closed = gripper_state(1.0, 1.0, TH)
     assert executable_set(basins, LIB, at_start, R_DOWN, closed, OBJECTS) == ()
+
+
+def test_a_partial_close_command_reached_is_not_a_grasp():
+    from causeway_core.config import BasinConfig
+    from causeway_core.state import gripper_state
+
+    th = BasinConfig().gripper
+    reached = gripper_state(0.6, 0.6, th, previous_closure=0.6)  # told 0.6, at 0.6: empty
+    assert not reached.holding
+    blocked = gripper_state(0.4, 0.6, th, previous_closure=0.4)  # told 0.6, stuck at 0.4
+    assert blocked.holding
+    assert gripper_state(0.5, 1.0, th, previous_closure=0.5).holding  # full close blocked
+    assert not gripper_state(0.95, 1.0, th, previous_closure=0.95).holding
