@@ -1,0 +1,45 @@
+"""The whole stack end to end (issue 7): sim_node, policy_node and the recorder as separate
+processes over DDS; the instruction switches mid-task; the outcome comes from the sim's own
+success predicate (/sim/task_status), the engagement from /causeway/status, and the run's MCAP
+bag is read back by an independent reader (rosbags)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from causeway_core.paths import REPO_ROOT, config_file
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow, pytest.mark.ros, pytest.mark.sim, pytest.mark.models]
+
+BUNDLE = REPO_ROOT / "checkpoints" / "sim" / "flow"
+
+
+def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
+    from causeway_ros.demo import DemoConfig, run_one
+
+    assert (BUNDLE / "config.json").is_file(), f"trained bundle missing at {BUNDLE}"
+    monkeypatch.setenv("CAUSEWAY_RUNS", str(tmp_path / "runs"))
+    cfg = DemoConfig.load(config_file("demo.yaml"))
+    out = run_one(cfg, "causeway", BUNDLE, print)
+    assert not out.note, out.note
+    phases = [p for _, p in out.phases]
+    assert any(p in ("RELEASE", "PREPOINT", "APPROACH", "DWELL") for p in phases), phases
+    # Re-entry is what the write does reliably on this head (Reach 83 % in docs/results/flow_switch.md);
+    # completion after handoff is the frozen policy's (Fin|R 15 % there), so it is reported, not
+    # required: the sim's predicate was read either way.
+    assert out.reentry_after_s is not None, f"no re-entry into the handoff neighbourhood; phases {out.phases}"
+    assert isinstance(out.success, bool)
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = out.run_dir / "bag"
+    counts: dict[str, int] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _t, _raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    for topic in ("/joint_states", "/camera/front/image_raw", "/xarm6_traj_controller/joint_trajectory",
+                  "/causeway/status", "/causeway/instruction"):
+        assert counts.get(topic, 0) > 0, (topic, counts)
