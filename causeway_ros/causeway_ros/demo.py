@@ -170,7 +170,7 @@ def _task_of(instruction: str) -> str:
 
 def table(outcomes: list[DemoOutcome]) -> str:
     fmt = lambda v: "-" if v is None else f"{v:.1f} s"  # noqa: E731
-    rows = ["| method | success | re-entry after switch | success after switch | phase trace |",
+    rows = ["| method | success | first in S_B(g) or T* neighbourhood | success after switch | phase trace |",
             "|---|---|---|---|---|"]
     for o in outcomes:
         trace = " → ".join(f"{p}@{t:g}s" for t, p in o.phases) or "-"
