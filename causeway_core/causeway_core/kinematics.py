@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from causeway_core.geometry import so3_exp, so3_log
+
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 TCP_FRAME = "tcp"
 
@@ -29,20 +31,6 @@ def default_urdf_path() -> Path:
     from causeway_core.paths import hardware_config_dir
 
     return hardware_config_dir() / "urdf" / "xarm6_with_gripper.urdf"
-
-
-def _so3_exp(w: np.ndarray) -> np.ndarray:
-    theta = float(np.linalg.norm(w))
-    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    if theta < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(theta) / theta * K + (1 - np.cos(theta)) / theta**2 * K @ K
-
-
-def _so3_log(R: np.ndarray) -> np.ndarray:
-    import pinocchio as pin
-
-    return np.asarray(pin.log3(np.asarray(R, dtype=float)))
 
 
 @dataclass(frozen=True)
@@ -132,7 +120,7 @@ class XArm6Kinematics:
         for it in range(config.max_iters + 1):
             p, R = self.fk(q)
             e_p_vec = p_target - p
-            e_r_vec = _so3_log(R_target @ R.T)  # world-frame rotation error (Eq. 12 convention)
+            e_r_vec = so3_log(R_target @ R.T)  # world-frame rotation error (Eq. 12 convention)
             e_p, e_r = float(np.linalg.norm(e_p_vec)), float(np.linalg.norm(e_r_vec))
             if e_p < config.pos_tol and e_r < config.rot_tol:
                 return IKResult(q, True, e_p, e_r, it)
@@ -152,4 +140,4 @@ class XArm6Kinematics:
         dp = np.asarray(dp, dtype=float).reshape(3)
         dr = np.asarray(dr, dtype=float).reshape(3)
         p, R = self.fk(q)
-        return self.ik(p + dp, _so3_exp(dr) @ R, q, config)
+        return self.ik(p + dp, so3_exp(dr) @ R, q, config)

@@ -69,7 +69,7 @@ def test_ik_reaches_fk_of_random_reachable_poses(kin):
 
 
 def test_apply_ee_delta_moves_tcp_by_the_delta_left_multiplied(kin):
-    from causeway_core.kinematics import _so3_exp
+    from causeway_core.geometry import so3_exp
 
     q = np.array([0.0, -0.63153, -0.83315, 0.0, 1.46468, 0.0])
     p, R = kin.fk(q)
@@ -77,7 +77,7 @@ def test_apply_ee_delta_moves_tcp_by_the_delta_left_multiplied(kin):
     res = kin.apply_ee_delta(q, dp, dr)
     p2, R2 = kin.fk(res.q)
     np.testing.assert_allclose(p2, p + dp, atol=2e-4)
-    np.testing.assert_allclose(R2, _so3_exp(dr) @ R, atol=2e-3)
+    np.testing.assert_allclose(R2, so3_exp(dr) @ R, atol=2e-3)
 
 
 def test_bad_joint_vector_is_rejected(kin):
