@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .reader import BagTopic, bag_topics, iter_messages, resolve_files
@@ -113,6 +114,13 @@ def replay(
             if not config.loop or (config.max_loops is not None and report.passes >= config.max_loops):
                 break
         report.wall_s = time.monotonic() - wall0
+        # Reliable messages still in flight are lost if the process exits first: wait for the
+        # subscribers' acknowledgements (bounded) before tearing the publishers down.
+        for pub in publishers.values():
+            try:
+                pub.wait_for_all_acked(Duration(seconds=2))
+            except Exception:  # noqa: BLE001 - best effort; some RMWs do not support it
+                pass
     finally:
         node.destroy_node()
     return report
