@@ -5,6 +5,15 @@
 #   .carry/frames.pt                 FrameTable of data/sim_demos at the gpu preset's image size
 #                                    (causeway train --save-frames; records the dataset's sha256)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
+# Preparing .carry/ here (what produced the committed checkpoints):
+#   pip download --no-deps -d .carry/wheels lerobot==0.6.1 transformers==5.5.4 tokenizers==0.22.2 \
+#       draccus==0.11.6 gymnasium==1.4.0 mergedeep==1.3.4 termcolor==3.4.0 toml==0.10.2 farama-notifications==0.0.6
+#   python -c "from causeway_core.policies.sim_vla.training_data import load_frame_table as f; \
+#       f('data/sim_demos', 80, num_workers=2).save('.carry/frames.pt')"
+#   python -c "from causeway_core.policies.sim_vla.instruction_encoder import SHARED_INSTRUCTION_ENCODER as E; \
+#       from causeway_core.tasks import load_task_library as L; \
+#       E.encode(sorted({t for k in L().values() for t in k.phrasings()})); E.save('.carry/instruction_embeddings.json')"
+# then, with the device tool: run `bash scripts/gpu_train.sh 400` carrying .carry (≤ 64 MiB in all).
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
