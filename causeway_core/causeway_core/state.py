@@ -313,6 +313,20 @@ def grasp_completion_step(
     raise ValueError(f"demonstration {index} of {task.name!r} never completes a grasp of {task.manipulated_object!r}")
 
 
+def placement_segment(
+    demo: Demonstration, task: TaskSpec, thresholds: GripperThresholds, placement_steps: int, index: int = 0
+) -> range:
+    """Steps of the start of the placement segment (Sec. III-B, the closed phase of M_B): from
+    :func:`grasp_completion_step` for at most ``placement_steps`` steps, ending early where the
+    gripper command opens (fewer if the demonstration ends). May be empty."""
+    t0 = grasp_completion_step(demo, task, thresholds, index)
+    t1 = min(demo.length, t0 + placement_steps)
+    opens = np.flatnonzero(demo.gripper_cmd[t0:t1] < thresholds.command_closed_min)
+    if opens.size:
+        t1 = t0 + int(opens[0])
+    return range(t0, t1)
+
+
 @dataclass(frozen=True)
 class DemonstratedSet:
     """M_B restricted to one gripper phase: M demonstrated states ξ^B (Eq. 2).
@@ -366,12 +380,7 @@ def demonstrated_set(
             if not task.has_grasp:
                 raise ValueError(f"task {task.name!r} has no grasp, so no closed phase")
             ref = task.destination
-            t0 = grasp_completion_step(demo, task, th, i)
-            t1 = min(demo.length, t0 + config.demonstrated_set.placement_steps)
-            opens = np.flatnonzero(demo.gripper_cmd[t0:t1] < th.command_closed_min)
-            if opens.size:
-                t1 = t0 + int(opens[0])
-            steps = range(t0, t1)
+            steps = placement_segment(demo, task, th, config.demonstrated_set.placement_steps, i)
         ref_pos = _require_object(demo, ref, i)
         for t in steps:
             rel.append(demo.ee_pos[t] - ref_pos[t])

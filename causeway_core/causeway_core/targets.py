@@ -58,7 +58,7 @@ from causeway_core.state import (
     OPEN_PHASE,
     Demonstration,
     contact_step,
-    grasp_completion_step,
+    placement_segment,
 )
 from causeway_core.tasks import TaskSpec
 
@@ -280,12 +280,8 @@ def extract_target(
             if not task.has_grasp:
                 raise ValueError(f"task {task.name!r} has no grasp, so no closed-phase target")
             reference = task.destination
-            t_g = grasp_completion_step(demo, task, th, i)
-            t1 = min(demo.length, t_g + basin_config.demonstrated_set.placement_steps)
-            opens = np.flatnonzero(demo.gripper_cmd[t_g:t1] < th.command_closed_min)
-            if opens.size:
-                t1 = t_g + int(opens[0])
-            steps = list(range(t_g, max(t1, t_g + 1)))
+            seg = placement_segment(demo, task, th, basin_config.demonstrated_set.placement_steps, i)
+            steps = list(range(seg.start, max(seg.stop, seg.start + 1)))
             distance = rule.placement_offset_m
         else:
             raise ValueError(f"phase must be {OPEN_PHASE!r} or {CLOSED_PHASE!r}, got {phase!r}")
