@@ -9,7 +9,7 @@ margin instead of stopping dead a hair before it).
 
 Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
 ``joint_step``, ``joint_velocity``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
-``stale_images``, ``stopped``, ``bad_chunk``, ``ik_failed``.
+``stale_images``, ``missing_objects``, ``stopped``, ``bad_chunk``, ``ik_failed``.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ CAUSES = (
     "tcp_step",
     "stale_joint_states",
     "stale_images",
+    "missing_objects",
     "stopped",
     "bad_chunk",
     "ik_failed",

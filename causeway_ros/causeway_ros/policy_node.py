@@ -266,7 +266,11 @@ class PolicyNode(Node):
         obs = self._snapshot()
         if obs is None:
             return
-        self.controller.observe(obs)  # one schedule step per control step (Sec. IV-B)
+        try:
+            self.controller.observe(obs)  # one schedule step per control step (Sec. IV-B)
+        except KeyError as exc:  # the task's reference object has no pose (yet): nothing safe to do
+            self._hold("missing_objects", f"no pose on /causeway/objects: {exc}")
+            return
         with self._lock:
             cursor = self._cursor
         if self.controller.instruction is None:
