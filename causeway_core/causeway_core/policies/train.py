@@ -145,13 +145,16 @@ def main(argv: list[str] | None = None) -> int:
     if table.images[next(iter(table.images))].shape[-1] != preset.image_size:
         raise SystemExit(f"frame table image size does not match --config {args.config} ({preset.image_size} px)")
     load_s = time.time() - t0
+    if device.type == "cuda":
+        table = table.to(device)  # gather batches on the GPU: no host copies per step
     if args.instruction_embeddings:
         SHARED_INSTRUCTION_ENCODER.load(args.instruction_embeddings)
     SHARED_INSTRUCTION_ENCODER.encode(table.tasks)  # all dataset instructions (fails clearly if unencodable)
 
     policy, pre, post = build_policy(args.head, preset, table, device)
     n_params = sum(p.numel() for p in policy.parameters())
-    opt = torch.optim.AdamW(policy.parameters(), lr=preset.lr, weight_decay=policy.config.optimizer_weight_decay)
+    opt = torch.optim.AdamW(policy.parameters(), lr=preset.lr, weight_decay=policy.config.optimizer_weight_decay,
+                            fused=device.type == "cuda")
 
     def lr_at(step: int) -> float:
         if step < preset.warmup_steps:
@@ -168,7 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     history = []
     budget_note = ""
     step = 0
+    data_s = 0.0
     while step < steps:
+        if step == 50:
+            print(f"[train] first 50 steps: {time.time() - t_train:.1f} s, {data_s:.1f} s of it batch sampling",
+                  flush=True)
         if args.time_budget_s and step == 50:  # fit the run (and its LR schedule) into the budget
             rate = 50 / max(time.time() - t_train, 1e-9)
             fit = 50 + int(max(0.0, args.time_budget_s - (time.time() - t0)) * rate)
@@ -178,7 +185,9 @@ def main(argv: list[str] | None = None) -> int:
                 steps = fit
         for g in opt.param_groups:
             g["lr"] = lr_at(step)
+        t_data = time.time()
         batch = pre(table.sample(batch_size, CHUNK_SIZE, gen, device, shift_px=preset.shift_px))
+        data_s += time.time() - t_data
         loss, _ = policy.forward(batch)
         opt.zero_grad(set_to_none=True)
         loss.backward()

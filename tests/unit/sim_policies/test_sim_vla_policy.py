@@ -147,3 +147,43 @@ def test_instruction_encoder_is_the_frozen_minilm(tmp_path):
     bad.write_text(json.dumps({"x": [0.0, 1.0]}))
     with pytest.raises(ValueError, match="shape"):
         other.load(bad)
+
+
+def test_random_shift_is_a_per_image_crop_of_the_replicate_padded_batch():
+    import torch.nn.functional as F
+
+    from causeway_core.policies.sim_vla.training_data import random_shift
+
+    x = torch.rand(5, 3, 8, 8)
+    offsets = torch.tensor([[0, 4, 2, 1, 3], [4, 0, 2, 3, 1]])
+    out = random_shift(x, 2, offsets)
+    padded = F.pad(x, (2, 2, 2, 2), mode="replicate")
+    for i in range(5):
+        r, c = int(offsets[0, i]), int(offsets[1, i])
+        assert torch.equal(out[i], padded[i, :, r:r + 8, c:c + 8])
+    assert torch.equal(random_shift(x, 2, torch.full((2, 5), 2)), x)  # centred crop = identity
+
+
+def test_ddim_decoding_tolerates_small_noise_prediction_errors():
+    """An ε-predictor off by 1 % must give a chunk near the clean one. (Regression: starting DDIM at
+    the last training step, ᾱ ≈ 2e-7, amplified such errors into chunks ~100 std off.)"""
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+
+    policy = SimVLAPolicy(_small_config("diffusion", num_train_timesteps=100, num_ddim_steps=10)).eval()
+    model = policy.model
+    steps = model.ddim_timesteps()
+    assert len(steps) == 10 and steps[-1] == 0 and steps == sorted(steps, reverse=True)
+    ac = model.alphas_cumprod[steps]
+    assert float(((1 - ac) / ac).sqrt().max()) < 10  # an ε error is amplified at most 10x into x0
+    clean = torch.randn(2, 16, 7)
+    n_train = model.config.num_train_timesteps
+
+    def noisy_oracle(context, x, t):  # the true ε of x for the step t encodes, plus 1 % error
+        a_t = model.alphas_cumprod[int(round(float(t[0]) * n_train))]
+        eps = (x - a_t.sqrt() * clean) / (1 - a_t).sqrt()
+        return eps + 0.01 * torch.randn_like(eps)
+
+    model.head_output = noisy_oracle
+    torch.manual_seed(0)
+    chunk = model.decode(torch.zeros(2, 4, model.config.dim_model))
+    assert (chunk - clean).abs().max() < 0.1

@@ -232,9 +232,9 @@ class SimVLAModel(nn.Module):
                 t = torch.full((b,), 1.0 + i * dt, device=context.device)
                 x = x + dt * self.head_output(context, x, t)
             return x
-        # diffusion: deterministic DDIM (eta = 0) over K evenly spaced training timesteps
+        # diffusion: deterministic DDIM (eta = 0)
         n_train = cfg.num_train_timesteps
-        steps = torch.linspace(n_train - 1, 0, cfg.num_ddim_steps).round().long().tolist()
+        steps = self.ddim_timesteps()
         ac = self.alphas_cumprod
         for i, step in enumerate(steps):
             a_t = ac[step]
@@ -244,6 +244,14 @@ class SimVLAModel(nn.Module):
             x0 = (x - (1 - a_t).sqrt() * eps) / a_t.sqrt()
             x = a_prev.sqrt() * x0 + (1 - a_prev).sqrt() * eps
         return x
+
+    def ddim_timesteps(self) -> list[int]:
+        """The K training timesteps DDIM visits, "leading" spacing as diffusers' DDIM default:
+        (K-1)·s, ..., s, 0 with s = n_train // K. Starting at the last training step instead
+        (ᾱ ≈ 2e-7 under the capped cosine schedule) divides the first x0 estimate by √ᾱ ≈ 5e-4,
+        which turned every ε error into a chunk ~100 std off."""
+        k, stride = self.config.num_ddim_steps, self.config.num_train_timesteps // self.config.num_ddim_steps
+        return list(range((k - 1) * stride, -1, -stride))
 
     def loss(self, context: Tensor, actions: Tensor, valid: Tensor, gripper_weight: float) -> Tensor:
         """Training loss on normalised chunks ``actions`` (B, H, A); ``valid`` (B, H) masks padding."""

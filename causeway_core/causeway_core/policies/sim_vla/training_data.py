@@ -53,24 +53,39 @@ class FrameTable:
     def __len__(self) -> int:
         return int(self.state.shape[0])
 
+    def to(self, device: torch.device) -> "FrameTable":
+        """The table with its tensors on ``device`` (uint8 frames stay uint8): on a GPU the whole
+        table (≈ 0.5 GB at 80 px) fits, so batches are gathered there without host copies."""
+        moved = dict(self.__dict__)
+        moved["images"] = {k: v.to(device) for k, v in self.images.items()}
+        for key in ("state", "action", "episode_end", "task_index"):
+            moved[key] = getattr(self, key).to(device)
+        return FrameTable(**moved)
+
     def sample(self, n: int, chunk: int, generator: torch.Generator, device: torch.device,
                shift_px: int = 0) -> dict:
-        """A random training batch (unnormalised): images float [0,1], state, action chunk, pads, task."""
+        """A random training batch (unnormalised): images float [0,1], state, action chunk, pads, task.
+
+        ``generator`` is a CPU generator (the draws do not depend on where the table lives)."""
+        home = self.state.device
         idx = torch.randint(0, len(self), (n,), generator=generator)
-        offs = idx[:, None] + torch.arange(chunk)[None]
+        shifts = torch.randint(0, 2 * shift_px + 1, (len(self.images), 2, n), generator=generator) if shift_px else None
+        task_index = self.task_index[idx.to(self.task_index.device)].tolist()
+        idx = idx.to(home)
+        offs = idx[:, None] + torch.arange(chunk, device=home)[None]
         end = self.episode_end[idx][:, None]
         pad = offs >= end
         offs = torch.minimum(offs, end - 1)
         batch = {}
-        for key, img in self.images.items():
+        for c, (key, img) in enumerate(self.images.items()):
             x = img[idx].to(device, non_blocking=True).float() / 255.0
-            if shift_px > 0:
-                x = random_shift(x, shift_px, generator)
+            if shifts is not None:
+                x = random_shift(x, shift_px, shifts[c].to(device))
             batch[key] = x
         batch["observation.state"] = self.state[idx].to(device)
         batch["action"] = self.action[offs].to(device)
         batch["action_is_pad"] = pad.to(device)
-        batch["task"] = [self.tasks[int(t)] for t in self.task_index[idx]]
+        batch["task"] = [self.tasks[t] for t in task_index]
         return batch
 
     def save(self, path: str | Path) -> None:
@@ -111,13 +126,18 @@ class FrameTable:
         return FrameTable(**data)
 
 
-def random_shift(x: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
-    """DrQ-style augmentation: replicate-pad by ``pad`` px and crop back at a random offset per image."""
+def random_shift(x: torch.Tensor, pad: int, offsets: torch.Tensor) -> torch.Tensor:
+    """DrQ-style augmentation: replicate-pad by ``pad`` px and crop back at a per-image offset.
+
+    ``offsets``: (2, B) integers in [0, 2·pad] (rows, columns), on ``x``'s device. One gather for
+    the whole batch (no per-image loop: on a GPU that loop was hundreds of kernel launches a step).
+    """
     b, _, h, w = x.shape
     padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")
-    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
-    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator).tolist()
-    return torch.stack([padded[i, :, oy[i]:oy[i] + h, ox[i]:ox[i] + w] for i in range(b)])
+    rows = (offsets[0][:, None] + torch.arange(h, device=x.device)[None])[:, :, None]  # (B, h, 1)
+    cols = (offsets[1][:, None] + torch.arange(w, device=x.device)[None])[:, None, :]  # (B, 1, w)
+    batch = torch.arange(b, device=x.device)[:, None, None]
+    return padded[batch, :, rows, cols].permute(0, 3, 1, 2).contiguous()  # (B, h, w, C) -> (B, C, h, w)
 
 
 def load_frame_table(root: str | Path, image_size: int, num_workers: int = 0) -> FrameTable:
