@@ -5,7 +5,7 @@ protocol:
   n_initial_states: 8             # initial states k = 0..7 (sim_bridge/config/layout.yaml)
   rollouts: 3                     # R rollouts per (pair, timing, initial state): the sim seed
   source_horizon: 200             # "done": A gets at most this many steps to complete before the switch
-  target_horizon: 250             # steps after the switch for B to succeed
+  target_horizon: 250             # steps after the switch for B to succeed; also B's from-scratch horizon (rho_B)
   n_action_steps: 8               # actions executed per decoded chunk (the controller's value)
 methods: [bare, cpg, caa, action, causeway, placement, servo_single, servo_wrist_first]
 baselines:

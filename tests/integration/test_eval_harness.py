@@ -1,5 +1,7 @@
-"""The evaluation harness end to end on a TINY sweep (issue 9): trials → JSONL → resume → report,
-and identical numbers on the local-process and Ray backends for the same seeds.
+"""The evaluation harness end to end on a TINY sweep (issues 6 and 9): switch and from-scratch
+trials → one JSONL → resume → report (from-scratch table, islands table, Table I), the from-scratch
+trials in a process where rclpy cannot be imported, and identical numbers on the local-process
+and Ray backends for the same seeds.
 
 The policy is a development bundle holding an UNTRAINED SimVLA (real LeRobot-registered class,
 random weights): the numbers mean nothing; the test checks the machinery, not the method.
@@ -8,8 +10,14 @@ random weights): the numbers mean nothing; the test checks the machinery, not th
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
+
+REPO = Path(__file__).resolve().parents[2]
 
 pytestmark = [pytest.mark.sim, pytest.mark.e2e]
 
@@ -29,6 +37,16 @@ def _strip(result: dict) -> dict:
     return {k: v for k, v in result.items() if k != "wall_s"}
 
 
+def _no_ros_env(tmp_path: Path) -> dict:
+    """Environment in which ``import rclpy`` fails (the lead's sweep machine has no ROS)."""
+    poison = tmp_path / "no_ros" / "rclpy"
+    poison.mkdir(parents=True)
+    (poison / "__init__.py").write_text("raise ImportError('rclpy is not installed here (test)')\n")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(poison.parent), env.get("PYTHONPATH", "")])
+    return env
+
+
 def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
     from causeway_core.eval.cli import main as eval_main
     from causeway_core.eval.report import main as report_main
@@ -45,6 +63,7 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
         assert "error" not in r["result"], r["result"]
         assert r["result"]["switch_step"] == 30
         assert r["result"]["dev_untrained"] is True
+        assert r["result"]["torch_threads"] == 1
     by_method = {r["spec"]["method"]: r["result"] for r in records if r["spec"]["source"] == "button"}
     # the causeway controller engages the schedule; bare never writes; references act at the switch
     assert by_method["causeway"]["engaged"] and by_method["causeway"]["first_phase"] is not None
@@ -57,15 +76,80 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
     assert eval_main(args) == 0  # resume: every trial already finished, nothing appended
     assert results.stat().st_size == size
 
+    # from-scratch trials into the same file, in a process that cannot import rclpy
+    scratch = ["scratch", "--bundle", str(dev_bundle), "--label", "dev", "--results", str(results),
+               "--tasks", "button,plate", *TINY]
+    proc = subprocess.run([sys.executable, "-m", "causeway_core.cli", "eval", *scratch], cwd=REPO,
+                          env=_no_ros_env(tmp_path), capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "2 trials: scratch 2" in proc.stdout
+    scratch_recs = [r for r in ResultsFile(results).records() if r["spec"]["kind"] == "scratch"]
+    assert sorted(r["spec"]["target"] for r in scratch_recs) == ["button", "plate"]
+    for r in scratch_recs:
+        assert "error" not in r["result"], r["result"]
+        assert r["result"]["success"] or r["result"]["steps"] == 12  # the from-scratch horizon
+
     out = tmp_path / "report"
     assert report_main([str(results), "--out", str(out)]) == 0
     md = (out / "tiny.md").read_text()
     assert "UNTRAINED" in md and "Table I (cross-object pairs)" in md and "Same-object pairs" in md
     for method in ("bare", "causeway", "cpg", "caa", "action", "placement"):
         assert f"| dev | {method} |" in md
+    # from-scratch row: button and plate measured (n=1), shelf and corn missing
+    row = next(line for line in md.splitlines() if line.startswith("| dev |") and line.count("|") == 6)
+    cells = [c.strip() for c in row.strip("|").split("|")][1:]
+    assert [c.endswith("(n=1)") for c in cells] == [True, True, False, False] and cells[2:] == ["–", "–"]
+    # islands: button → plate has its step-30 bare trial and ρ_plate, nothing at 60 / after
+    isl = next(line for line in md.splitlines() if line.startswith("| button → plate |"))
+    cells = [c.strip() for c in isl.strip("|").split("|")][1:]
+    assert cells[0].endswith("(n=1)") and cells[1:4] == ["–", "–", "–"] and cells[4].endswith("(n=1)")
     csv_lines = (out / "tiny_table.csv").read_text().splitlines()
     assert csv_lines[0].startswith("block,policy,method,metric")
+    assert (out / "tiny_scratch.csv").read_text().splitlines()[0].startswith("policy,task,k,n")
     assert (out / "tiny_per_target.png").stat().st_size > 1000
+
+
+def test_full_suite_expands_to_every_trial_and_dry_run_writes_nothing(tmp_path, capsys):
+    from causeway_core.eval.cli import main as eval_main
+    from causeway_core.eval.config import load_eval_config
+    from causeway_core.tasks import load_task_library
+
+    cfg, n_tasks = load_eval_config(), len(load_task_library())
+    p = cfg.protocol
+    per_cell = p.n_initial_states * p.rollouts
+    expected = n_tasks * per_cell + n_tasks * (n_tasks - 1) * len(p.timings) * per_cell * len(cfg.methods)
+    assert expected == 7008  # 4 tasks, 3 timings, 8 states, 3 rollouts, 8 methods: what the docs quote
+    results = tmp_path / "full.jsonl"
+    base = ["run", "--bundle", str(tmp_path / "no-bundle"), "--label", "flow", "--results", str(results)]
+    assert eval_main([*base, "--suite", "full", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert f"{expected} trials: scratch {n_tasks * per_cell}; switch {expected - n_tasks * per_cell}" in out
+    assert not results.exists() and not Path(str(results) + ".meta.jsonl").exists()
+    with pytest.raises(SystemExit, match="--suite full"):
+        eval_main([*base, "--suite", "full", "--methods", "bare"])
+    with pytest.raises(SystemExit, match="no such folder"):
+        eval_main([*base, "--pairs", "button:plate", "--methods", "bare"])
+
+
+def test_committed_results_still_render(tmp_path):
+    """docs/results/flow_switch.jsonl (written before scratch trials existed) renders, with gaps as –."""
+    from causeway_core.eval.report import build_report
+
+    md = build_report(REPO / "docs/results/flow_switch.jsonl", tmp_path).read_text()
+    assert "| flow | bare | 0.0 [0, 24] (n=12) | 0.0 [0, 24] (n=12) | – |" in md
+    assert "| plate → button | 0.0 [0, 49] (n=4) | 0.0 [0, 49] (n=4) | – | – | – |" in md
+    assert "| button → plate | – | – | – | – | – |" in md
+
+
+def test_errored_trial_runs_again_and_the_newer_result_counts(tmp_path):
+    from causeway_core.eval.trials import ResultsFile, TrialSpec
+
+    f = ResultsFile(tmp_path / "r.jsonl")
+    a = TrialSpec("scratch", "p", "bare", None, "plate", "scratch", 0, 0)
+    f.append(a, {"error": "RuntimeError: boom"})
+    assert f.pending([a]) == [a]
+    f.append(a, {"success": True})
+    assert f.pending([a]) == [] and [r["result"] for r in f.latest()] == [{"success": True}]
 
 
 def test_torn_last_line_is_skipped_and_repaired(tmp_path):
@@ -126,7 +210,8 @@ def test_local_and_ray_backends_give_identical_numbers(dev_bundle):
                               render=RenderConfig(size=32))
     ctx = ContextSpec(str(dev_bundle), "dev", cfg)
     specs = [TrialSpec("switch", "dev", "causeway", "button", "corn", "30", 0, 0),
-             TrialSpec("switch", "dev", "bare", "corn", "button", "30", 0, 1)]
+             TrialSpec("switch", "dev", "bare", "corn", "button", "30", 0, 1),
+             TrialSpec("scratch", "dev", "bare", None, "corn", "scratch", 1, 0)]
     out = {}
     for backend in ("local", "ray"):
         got = {}
@@ -135,4 +220,5 @@ def test_local_and_ray_backends_give_identical_numbers(dev_bundle):
     assert set(out["local"]) == {s.trial_id for s in specs}
     for tid in out["local"]:
         assert "error" not in out["local"][tid], out["local"][tid]
+        assert out["local"][tid]["torch_threads"] == 1  # one thread per worker process
         assert json.dumps(out["local"][tid], sort_keys=True) == json.dumps(out["ray"][tid], sort_keys=True)

@@ -2,7 +2,8 @@
 
 Paper Sec. V-A "Protocol and metric": ℓ_A runs from an initial state, ℓ_B is issued at step 30,
 step 60 or after A completes (policy steps, 10 Hz), over 8 initial states × R rollouts, for every
-ordered task pair. No mechanics here: :mod:`causeway_core.eval.rollout` runs trials.
+ordered task pair; from-scratch trials run ℓ_B from the same initial states (ρ_B, Sec. III-A). No
+mechanics here: :mod:`causeway_core.eval.rollout` runs trials.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ METHODS = STEERING_METHODS + REFERENCE_METHODS
 @dataclass(frozen=True)
 class ProtocolConfig:
     """timings: subset of ("30", "60", "done"); source_horizon: steps A gets to complete before a
-    "done" switch; target_horizon: steps after the switch; n_action_steps: actions per chunk."""
+    "done" switch; target_horizon: steps B gets after the switch, and from scratch (ρ_B, so the
+    islands table compares like for like); n_action_steps: actions per chunk."""
 
     timings: tuple[str, ...] = TIMINGS
     n_initial_states: int = 8

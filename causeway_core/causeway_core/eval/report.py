@@ -1,6 +1,16 @@
 """``causeway report RESULTS``: Table I-shaped Markdown + CSV with Wilson intervals, and PNG plots.
 
-Tables (paper Table I): per policy, rows = methods, columns = success (%) at Step 30 / Step 60 /
+Every cell prints its 95 % Wilson interval and n; a cell without trials prints "–" (never 0).
+
+From-scratch success (ρ_B, Sec. III-A): rows = policies, columns = tasks (``scratch`` trials).
+
+Islands (issue 6; ρ_{A→B} of Eq. 1 with the bare switch, Sec. V-A): per policy, rows = every
+ordered pair A→B of the task library, columns = bare-switch success at Step 30 / Step 60 / After,
+the fraction of "After" trials in which A had completed (else the switch came at the source
+horizon), and ρ_B from scratch next to it. A task island shows as a low switch rate beside a
+high ρ_B.
+
+Table I: per policy, rows = methods, columns = success (%) at Step 30 / Step 60 /
 After (A done) / Avg (mean of the three timing rates, as the paper averages), Reach (% trials
 reaching the handoff neighbourhood of T*) and Fin∣R (% successes among reaching trials); every
 cell prints its 95 % Wilson interval and n. Cross-object pairs form the main table; same-object
@@ -23,6 +33,7 @@ from causeway_core.eval.trials import ResultsFile
 
 Z95 = 1.959963984540054
 TIMING_LABEL = {"30": "Step 30", "60": "Step 60", "done": "After"}
+MISSING = "–"
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
@@ -38,9 +49,95 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
 
 def _cell(k: int, n: int) -> str:
     if n == 0:
-        return "--"
+        return MISSING
     p, lo, hi = wilson(k, n)
     return f"{100 * p:.1f} [{100 * lo:.0f}, {100 * hi:.0f}] (n={n})"
+
+
+def _ok(records: list[dict], kind: str):
+    """(spec, result) of the finished, non-errored trials of one kind."""
+    for r in records:
+        if r["spec"]["kind"] == kind and "error" not in r["result"]:
+            yield r["spec"], r["result"]
+
+
+def scratch_counts(records: list[dict]) -> dict[tuple[str, str], list[int]]:
+    """{(policy, task): [successes, trials]} of the from-scratch trials."""
+    acc: dict[tuple[str, str], list[int]] = defaultdict(lambda: [0, 0])
+    for s, res in _ok(records, "scratch"):
+        a = acc[(s["policy"], s["target"])]
+        a[0] += int(res["success"])
+        a[1] += 1
+    return acc
+
+
+def scratch_markdown(acc: dict, tasks: list[str]) -> str:
+    policies = sorted({p for p, _ in acc})
+    lines = ["### From-scratch success ρ_B\n\n",
+             "ℓ_B (bare) from each clean initial state; success (%) with 95 % Wilson interval and n.\n\n",
+             "| Policy | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"]
+    for p in policies:
+        lines.append(f"| {p} | " + " | ".join(_cell(*acc.get((p, t), (0, 0))) for t in tasks) + " |\n")
+    return "".join(lines)
+
+
+def islands_rows(records: list[dict], library, scratch: dict) -> list[dict]:
+    """Per policy with bare-switch or scratch trials, one row per ordered pair (A, B) of the
+    library: bare-switch (k, n) per timing, A-completed (k, n) of the "done" trials, ρ_B (k, n)."""
+    from causeway_core.eval.trials import task_pairs
+
+    sw: dict[tuple, list[int]] = defaultdict(lambda: [0, 0])
+    a_done: dict[tuple, list[int]] = defaultdict(lambda: [0, 0])
+    for s, res in _ok(records, "switch"):
+        if s["method"] != "bare":
+            continue
+        key = (s["policy"], s["source"], s["target"])
+        sw[key + (s["timing"],)][0] += int(res["success"])
+        sw[key + (s["timing"],)][1] += 1
+        if s["timing"] == "done":
+            a_done[key][0] += int(res["source_completed"])
+            a_done[key][1] += 1
+    policies = sorted({k[0] for k in sw} | {p for p, _ in scratch})
+    rows = []
+    for p in policies:
+        for a, b in task_pairs(library):
+            row = {"policy": p, "source": a, "target": b, "a_completed": tuple(a_done.get((p, a, b), (0, 0))),
+                   "scratch": tuple(scratch.get((p, b), (0, 0)))}
+            row.update({t: tuple(sw.get((p, a, b, t), (0, 0))) for t in TIMINGS})
+            rows.append(row)
+    return rows
+
+
+def islands_markdown(rows: list[dict], policy: str) -> str:
+    lines = [f"### Islands: bare switch vs from scratch ({policy})\n\n",
+             "Bare-switch success (%) of B after ℓ_A ran to the switch, 95 % Wilson interval and n; "
+             "\"A done\" = share of the After trials in which A had completed (else the switch came at "
+             "the source horizon); ρ_B = B from scratch.\n\n",
+             "| A → B | Step 30 | Step 60 | After | A done | ρ_B from scratch |\n|---|---|---|---|---|---|\n"]
+    for r in rows:
+        if r["policy"] == policy:
+            lines.append(f"| {r['source']} → {r['target']} | " + " | ".join(_cell(*r[t]) for t in TIMINGS)
+                         + f" | {_cell(*r['a_completed'])} | {_cell(*r['scratch'])} |\n")
+    return "".join(lines)
+
+
+def write_scratch_csv(acc: dict, path: Path) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", "task", "k", "n", "rate", "wilson_low", "wilson_high"])
+        for (p, t), (k, n) in sorted(acc.items()):
+            w.writerow([p, t, k, n, *wilson(k, n)])
+
+
+def write_islands_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", "source", "target", "metric", "k", "n", "rate", "wilson_low", "wilson_high"])
+        for r in rows:
+            for metric in (*TIMINGS, "a_completed", "scratch"):
+                k, n = r[metric]
+                if n:
+                    w.writerow([r["policy"], r["source"], r["target"], metric, k, n, *wilson(k, n)])
 
 
 def switch_table(records: list[dict], library, same_object: bool) -> list[dict]:
@@ -72,6 +169,7 @@ def switch_table(records: list[dict], library, same_object: bool) -> list[dict]:
             if n:
                 rates.append(k / n)
         row["avg"] = sum(rates) / len(rates) if rates else float("nan")
+        row["avg_partial"] = 0 < len(rates) < len(TIMINGS)
         row["avg_n"] = sum(a["t"][t][1] for t in TIMINGS)
         row["reach"] = tuple(a["reach"])
         row["fin"] = tuple(a["fin"])
@@ -82,9 +180,10 @@ def switch_table(records: list[dict], library, same_object: bool) -> list[dict]:
 def table_markdown(rows: list[dict], title: str) -> str:
     head = "| Policy | Method | Step 30 | Step 60 | After | Avg. | Reach | Fin∣R |\n|---|---|---|---|---|---|---|---|\n"
     lines = [f"### {title}\n", "Success (%) with 95 % Wilson interval and trial count per cell; Avg. = mean of "
-             "the timing rates. References (placement, servos) use privileged state manipulation.\n\n", head]
+             "the timing rates (* over the timings present only). References (placement, servos) use "
+             "privileged state manipulation.\n\n", head]
     for r in rows:
-        avg = "--" if r["avg"] != r["avg"] else f"{100 * r['avg']:.1f}"
+        avg = MISSING if r["avg"] != r["avg"] else f"{100 * r['avg']:.1f}" + ("*" if r["avg_partial"] else "")
         lines.append(f"| {r['policy']} | {r['method']} | " + " | ".join(_cell(*r[t]) for t in TIMINGS)
                      + f" | {avg} | {_cell(*r['reach'])} | {_cell(*r['fin'])} |\n")
     return "".join(lines)
@@ -123,6 +222,7 @@ def per_target_plot(records: list[dict], path: Path, stamp: str) -> bool:
             a[1] += 1
     if not acc:
         return False
+    scratch = scratch_counts(records)
     plt = _plt()
     keys = sorted({(p, t) for p, t, _ in acc})
     fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(keys)), 3.2))
@@ -133,6 +233,10 @@ def per_target_plot(records: list[dict], path: Path, stamp: str) -> bool:
                 rate, lo, hi = wilson(k, n)
                 ax.bar(i + (j - 0.5) * 0.38, 100 * rate, 0.36, color=color, edgecolor="black",
                        yerr=[[100 * max(0.0, rate - lo)], [100 * max(0.0, hi - rate)]], capsize=2, label=m if i == 0 else None)
+        k, n = scratch.get((p, t), (0, 0))
+        if n:
+            ax.hlines(100 * k / n, i - 0.4, i + 0.4, colors="tab:red", linestyles="dashed",
+                      label="ρ_B from scratch" if i == 0 else None)
     ax.set_xticks(range(len(keys)), [f"{p}\n{t}" for p, t in keys], fontsize=8)
     ax.set_ylabel("switch success (%)")
     ax.set_ylim(0, 100)
@@ -254,7 +358,7 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
     library = tasks()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    records = list(ResultsFile(results).records())
+    records = ResultsFile(results).latest()
     if not records:
         raise SystemExit(f"{results}: no trial records")
     dev = any(r["result"].get("dev_untrained") for r in records)
@@ -275,7 +379,17 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
             import json
 
             m = json.loads(line)
-            md.append(f"- `{m['command']}` (git {str(m.get('git_commit'))[:10]}, {m['backend']} x{m['workers']})\n")
+            where = m["backend"] if m["backend"] == "serial" else f"{m['backend']} x{m['workers']}"
+            md.append(f"- `{m['command']}` (git {str(m.get('git_commit'))[:10]}, {where}, {m.get('device', 'cpu')})\n")
+    scratch = scratch_counts(records)
+    if scratch:
+        md.append("\n" + scratch_markdown(scratch, list(library)))
+        write_scratch_csv(scratch, out / f"{name}_scratch.csv")
+    islands = islands_rows(records, library, scratch)
+    for policy in sorted({r["policy"] for r in islands}):
+        md.append("\n" + islands_markdown(islands, policy))
+    if islands:
+        write_islands_csv(islands, out / f"{name}_islands.csv")
     csv_path = out / f"{name}_table.csv"
     if csv_path.exists():
         csv_path.unlink()
@@ -284,6 +398,8 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
         if rows:
             md.append("\n" + table_markdown(rows, title))
             write_csv(rows, csv_path, "same_object" if same else "cross_object")
+        elif any(r["spec"]["kind"] == "switch" for r in records):
+            md.append(f"\n### {title}\n\nNo trials of these pairs in this file.\n")
     figs = []
     if per_target_plot(records, out / f"{name}_per_target.png", stamp):
         figs.append(f"{name}_per_target.png")
@@ -295,7 +411,7 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
                   + "---|" * (len(library) + 5) + "\n")
         for r in esc:
             md.append(f"| {r['policy']} | {r['source']} | {r['step']} | " + " | ".join(
-                "--" if v != v else f"{100 * v:.0f}" for v in r["rates"].values())
+                MISSING if v != v else f"{100 * v:.0f}" for v in r["rates"].values())
                 + f" | {r['F_behavioural']} | {r['F_geometric_mean']:.2f} |\n")
     tol = tolerance_plot(records, out / f"{name}_tolerance.png", stamp)
     if tol:

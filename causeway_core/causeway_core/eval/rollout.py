@@ -1,10 +1,25 @@
-"""Running one trial in the sim through the one controller (paper Sec. V-A protocol, Table I).
+"""The one closed-loop rollout of the harness (paper Sec. III-A, Eq. 1; Sec. V-A protocol, Table I).
 
-A switch trial: reset the scene for A at initial state k with seed r; run the bare policy under
-ℓ_A (controller method "bare") until the switch — step 30, step 60, or A's success predicate
-("done"; at most ``source_horizon`` steps, else the switch happens anyway and
-``source_completed`` is false); then hand the robot to the method's controller, issue ℓ_B, and
-run up to ``target_horizon`` steps or until B succeeds.
+Every closed-loop number (from-scratch success, the islands table, Table I, the diagnostics)
+comes from :class:`Driver`, which runs the one controller the ROS node runs.
+
+A from-scratch trial (a sample of ρ_B): reset the scene for B at initial state k with seed r;
+run the bare policy under ℓ_B for up to ``target_horizon`` steps (the budget B gets after a
+switch, so ρ_B and ρ_{A→B} compare like for like); success = B's predicate held at some step.
+
+A switch trial (a sample of ρ_{A→B}(s_τ), s_τ ~ p_A^π): reset the scene for A at initial state k
+with seed r; run the bare policy under ℓ_A (controller method "bare") until the switch — step 30,
+step 60, or A's success predicate ("done"; at most ``source_horizon`` steps, else the switch
+happens anyway and ``source_completed`` is false); then hand the robot to the method's
+controller, issue ℓ_B (the current chunk is discarded: it re-plans at once), and run up to
+``target_horizon`` steps or until B succeeds.
+
+Protocol decisions (fixed for all pairs, heads and timings):
+  * the button predicate latches "pressed since reset" in SimWorld; at the switch the latch is
+    cleared, so B = button counts only a press after the switch (a press during A is not B's
+    success); the other predicates are state predicates of the current step;
+  * B's predicate is checked at the switch state too (success after 0 steps is possible for
+    the state predicates).
 
 Control loop per 10 Hz step (as the ROS node does): ``controller.observe(obs)``; every
 ``n_action_steps`` actions (and at once after the switch) ``controller.plan(obs)``; each action →
@@ -13,8 +28,9 @@ rendered only on plan steps (the only place they are read).
 
 Metrics (per trial): success of B; Reach = the hand entered the handoff neighbourhood of T*
 (``targets.in_neighbourhood`` with the schedule's neighbourhood; the T* of the gripper phase:
-closed-phase T* while the hand holds o_B, else open-phase) at some step after the switch —
-computed the same way for every method; Fin∣R is aggregated in the report.
+closed-phase T* while the hand holds o_B, else open-phase) at some step after the switch (from
+the start, for scratch trials) — computed the same way for every method; Fin∣R is aggregated in
+the report.
 
 Why two controllers: :meth:`CausewayController.instruct` treats every instruction as a switch,
 so a "causeway" controller would arm the write for ℓ_A at step 0. The A phase therefore runs on a
@@ -31,7 +47,6 @@ from typing import Any
 
 import numpy as np
 
-from causeway_core.eval.config import REFERENCE_METHODS
 from causeway_core.eval.methods import (
     ServoReference,
     build_controller,
@@ -162,15 +177,56 @@ def switch_state_summary(ctx, controller, task_b: str, world) -> dict[str, Any]:
             "gripper_at_switch": float(wobs["gripper"])}
 
 
+def start_bare(spec: TrialSpec, ctx, task: str) -> Driver:
+    """Seed the trial, reset the scene for ``task`` at (k, r) and give it to a bare controller
+    instructed with ℓ_task: the start of every trial (from scratch, or the A phase of a switch)."""
+    seed_everything(spec.seed)
+    ctx.world.reset(task, spec.init_index, spec.rollout, render=False)
+    controller, _ = build_controller(ctx, "bare")
+    controller.instruct(ctx.library[task].instruction)
+    return Driver(ctx, controller, ctx.config.protocol.n_action_steps)
+
+
+def _plan_stats(stats: Counter, write_norms: list[float]) -> dict[str, Any]:
+    return {"write_plans": int(stats["write_plans"]),
+            "mean_write_norm": float(np.mean(write_norms)) if write_norms else 0.0,
+            "write_fallbacks": int(stats["write_fallbacks"]),
+            "plan_errors": int(stats["plan_errors"]),
+            "ik_not_converged": int(stats["ik_not_converged"])}
+
+
+def _provenance(ctx, t0: float) -> dict[str, Any]:
+    import torch
+
+    return {"dev_untrained": bool(ctx.dev_untrained), "torch_threads": int(torch.get_num_threads()),
+            "wall_s": time.perf_counter() - t0}
+
+
+def run_scratch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
+    """ρ_B sample: ℓ_B from the clean initial state (k, r) for ``target_horizon`` steps."""
+    t0 = time.perf_counter()
+    horizon = ctx.config.protocol.target_horizon
+    world = ctx.world
+    driver = start_bare(spec, ctx, spec.target)
+    reach = ReachMonitor(ctx, spec.target)
+    steps = 0
+    success = world.success(spec.target)
+    while steps < horizon and not success:
+        wobs, _ = driver.step()
+        reach.update(wobs, float(driver.last_action[6]), steps)
+        steps += 1
+        success = world.success(spec.target)
+    return {"success": bool(success), "steps": steps, "reached": reach.reached_step is not None,
+            "reach_step": reach.reached_step, **_plan_stats(driver.stats, driver.write_norms),
+            **_provenance(ctx, t0)}
+
+
 def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
+    """ρ_{A→B}(s_τ) sample of ``spec.method`` (module docstring)."""
     t0 = time.perf_counter()
     cfg = ctx.config.protocol
     world, lib = ctx.world, ctx.library
-    seed_everything(spec.seed)
-    world.reset(spec.source, spec.init_index, spec.rollout, render=False)
-    bare_a, _ = build_controller(ctx, "bare")
-    bare_a.instruct(lib[spec.source].instruction)
-    driver_a = Driver(ctx, bare_a, cfg.n_action_steps)
+    driver_a = start_bare(spec, ctx, spec.source)
     switch_at = None if spec.timing == "done" else int(spec.timing)
     limit = cfg.source_horizon if switch_at is None else switch_at
     step = 0
@@ -180,6 +236,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         step += 1
         source_completed = source_completed or world.success(spec.source)
     switch_step = step
+    world.button_pressed = False  # B = button counts only a press after the switch (module docstring)
 
     controller, contrastive = build_controller(ctx, spec.method)
     driver_a.hand_over(controller)
@@ -225,8 +282,6 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         reach.update(wobs, float(driver_b.last_action[6]), t_after)
         t_after += 1
         success = world.success(spec.target)
-    del last_cmd
-    phases = Counter(driver_b.phases)
     stats = driver_a.stats + driver_b.stats
     return {
         "success": bool(success),
@@ -237,28 +292,26 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         "source_completed": bool(source_completed),
         "engaged": bool(update.engaged),
         "first_phase": driver_b.phases[0] if driver_b.phases else None,
-        "phase_steps": dict(phases),
+        "phase_steps": dict(Counter(driver_b.phases)),
         "handoff_step": handoff_step,
-        "write_plans": int(stats["write_plans"]),
-        "mean_write_norm": float(np.mean(driver_b.write_norms)) if driver_b.write_norms else 0.0,
-        "write_fallbacks": int(stats["write_fallbacks"]),
-        "plan_errors": int(stats["plan_errors"]),
-        "ik_not_converged": int(stats["ik_not_converged"]),
+        **_plan_stats(stats, driver_b.write_norms),
         "reference": reference,
         **summary,
-        "dev_untrained": bool(ctx.dev_untrained),
-        "wall_s": time.perf_counter() - t0,
+        **_provenance(ctx, t0),
     }
 
 
 def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
-    """Dispatch on the trial kind (switch here; diagnostics in :mod:`causeway_core.eval.diagnostics`)."""
+    """Dispatch on the trial kind (switch and scratch here; diagnostics in
+    :mod:`causeway_core.eval.diagnostics`)."""
     if spec.kind == "switch":
-        if spec.method in REFERENCE_METHODS or spec.method in ("bare", "cpg", "caa", "action", "causeway"):
-            return run_switch_trial(spec, ctx)
+        return run_switch_trial(spec, ctx)
+    if spec.kind == "scratch":
+        return run_scratch_trial(spec, ctx)
     from causeway_core.eval import diagnostics
 
     return diagnostics.run_diagnostic_trial(spec, ctx)
 
 
-__all__ = ["Driver", "ReachMonitor", "object_positions", "robot_observation", "run_switch_trial", "run_trial"]
+__all__ = ["Driver", "ReachMonitor", "object_positions", "robot_observation", "run_scratch_trial",
+           "run_switch_trial", "run_trial", "seed_everything", "start_bare"]

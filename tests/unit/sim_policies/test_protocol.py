@@ -1,6 +1,14 @@
-"""The bare switch protocol on the real MuJoCo SimWorld (no rendering; actors ignore images)."""
+"""The harness's one rollout loop (causeway_core.eval.rollout) on the real MuJoCo SimWorld.
+
+The controller, kinematics, schedule and re-entry data are the real ones; the frozen policy is a
+stand-in (the controller only calls ``decode``): ``StillPolicy`` never moves, ``ExpertPolicy``
+plays the scripted expert of the task its instruction names (privileged: it reads the world).
+Cameras render at 16 px (nothing reads the images).
+"""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -8,55 +16,144 @@ import pytest
 pytestmark = pytest.mark.sim
 
 
-class HoldStill:
-    """Zero motion, gripper open: no task can succeed; records the instructions it was given."""
+class StillPolicy:
+    """Zero motion, gripper open, chunks of H = 16; records the instruction of every decode."""
 
-    def __init__(self, h=16):
-        self.h = h
+    def __init__(self):
         self.seen: list[str] = []
 
-    def act(self, obs, instruction):
+    def decode(self, obs, instruction, delta=None):
+        import torch
+
         self.seen.append(instruction)
-        return np.zeros((self.h, 7))
+        return torch.zeros(16, 7)
+
+
+class ExpertPolicy:
+    """One scripted-expert action per decode, for the task of the instruction (``fixed_task``:
+    that task's expert whatever the instruction, never reset)."""
+
+    def __init__(self, world, library, fixed_task: str | None = None):
+        from sim_bridge.expert import ScriptedExpert
+
+        self.world, self.fixed = world, fixed_task
+        self.task_of = {t.instruction: name for name, t in library.items()}
+        self.expert, self.task = ScriptedExpert(), None
+        self.seen: list[str] = []
+
+    def decode(self, obs, instruction, delta=None):
+        import torch
+
+        self.seen.append(instruction)
+        task = self.fixed or self.task_of[instruction]
+        if task != self.task:
+            self.expert.reset(task)
+            self.task = task
+        return torch.tensor(np.asarray(self.expert.act(self.world), dtype=np.float32)[None])
 
 
 @pytest.fixture(scope="module")
-def world():
+def base_ctx():
+    from causeway_core.config import load_basin_config, load_gain_profile, load_schedule_config
+    from causeway_core.eval.config import load_eval_config
+    from causeway_core.eval.context import ContextSpec, EvalContext
+    from causeway_core.eval.demos import expert_rollouts
+    from causeway_core.reentry import ReentryLibrary
+    from causeway_core.tasks import load_task_library
     from sim_bridge.world import SimWorld
 
-    return SimWorld(render=False)
+    library, basin, schedule = load_task_library(), load_basin_config(), load_schedule_config()
+    world = SimWorld(render=True)
+    world.cameras = {n: dataclasses.replace(c, width=16, height=16) for n, c in world.cameras.items()}
+    demos = [r.demo for r in expert_rollouts(world, list(library), [0], [100])]
+    reentry = ReentryLibrary.from_demonstrations(demos, library, basin, schedule)
+    return EvalContext(spec=ContextSpec("(none)", "test", load_eval_config()), world=world, kinematics=world.kin,
+                       library=library, policy=None, reentry=reentry, gains=load_gain_profile("flow"),
+                       gain_profile="flow", schedule_config=schedule, basin_config=basin, dev_untrained=True)
 
 
-def test_switch_at_step_30_replans_with_the_new_instruction(world):
-    from causeway_core.eval.protocol import ProtocolConfig, instruction_of, run_switch
+def _ctx(base, policy, **protocol):
+    from causeway_core.eval.config import with_overrides
 
-    actor = HoldStill()
-    cfg = ProtocolConfig(execute_steps=8, horizon_after_switch=12)
-    res = run_switch(world, actor, "plate", "button", "30", init_index=0, seed=0, cfg=cfg)
-    assert res.switched_at == 30 and res.steps == 42 and not res.success
-    ell_a, ell_b = instruction_of("plate"), instruction_of("button")
-    # steps 0..29 query every 8 steps (0, 8, 16, 24) under ℓ_A; the switch re-plans at once under ℓ_B
-    assert actor.seen == [ell_a] * 4 + [ell_b] * 2
-    assert len(res.ee_path) == 42
-    assert np.allclose(res.ee_path[0], res.ee_path[-1], atol=5e-3)  # holding still
+    spec = dataclasses.replace(base.spec, config=with_overrides(base.spec.config, **protocol))
+    return dataclasses.replace(base, spec=spec, policy=policy)
 
 
-def test_done_timing_without_completion_switches_at_the_limit(world):
-    from causeway_core.eval.protocol import ProtocolConfig, run_switch
+def test_switch_at_step_30_replans_at_once_with_the_new_instruction(base_ctx):
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
 
-    res = run_switch(world, HoldStill(), "corn", "shelf", "done", 1, 0,
-                     ProtocolConfig(a_max_steps=10, horizon_after_switch=5))
-    assert res.a_completed is False and res.switched_at == 10 and res.steps == 15 and not res.success
+    policy = StillPolicy()
+    ctx = _ctx(base_ctx, policy, target_horizon=12)
+    res = run_trial(TrialSpec("switch", "test", "bare", "plate", "button", "30", 0, 0), ctx)
+    assert res["switch_step"] == 30 and res["steps_after_switch"] == 12 and not res["success"]
+    assert not res["source_completed"] and not res["reached"]
+    ell_a, ell_b = ctx.library["plate"].instruction, ctx.library["button"].instruction
+    # ℓ_A decodes at steps 0, 8, 16, 24 (8 of every 16-action chunk run); at step 30 the current
+    # chunk is dropped and ℓ_B decodes at once (30), then at 38
+    assert policy.seen == [ell_a] * 4 + [ell_b] * 2
+    assert res["torch_threads"] >= 1 and res["wall_s"] > 0
 
 
-def test_protocol_rejects_bad_input(world):
-    from causeway_core.eval.protocol import ProtocolConfig, run_from_scratch, run_switch
+def test_scratch_trial_runs_the_target_instruction_until_success(base_ctx):
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+
+    spec = TrialSpec("scratch", "test", "bare", None, "button", "scratch", 0, 0)
+    policy = ExpertPolicy(base_ctx.world, base_ctx.library)
+    res = run_trial(spec, _ctx(base_ctx, policy, target_horizon=200))
+    assert res["success"] and res["reached"] and 10 < res["steps"] < 200
+    assert set(policy.seen) == {base_ctx.library["button"].instruction}
+    assert len(policy.seen) == res["steps"]  # one-action chunks: a decode every step
+
+    still = run_trial(spec, _ctx(base_ctx, StillPolicy(), target_horizon=20))
+    assert not still["success"] and still["steps"] == 20
+
+
+def test_done_timing_switches_when_a_completes_or_at_the_source_horizon(base_ctx):
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+
+    expert = ExpertPolicy(base_ctx.world, base_ctx.library)
+    done = run_trial(TrialSpec("switch", "test", "bare", "button", "corn", "done", 0, 0),
+                     _ctx(base_ctx, expert, source_horizon=200, target_horizon=3))
+    assert done["source_completed"] and 10 < done["switch_step"] < 200
+    assert expert.seen[done["switch_step"]] == base_ctx.library["corn"].instruction
+
+    never = run_trial(TrialSpec("switch", "test", "bare", "corn", "shelf", "done", 1, 0),
+                      _ctx(base_ctx, StillPolicy(), source_horizon=70, target_horizon=5))
+    assert not never["source_completed"] and never["switch_step"] == 70 and never["steps_after_switch"] == 5
+
+
+def test_a_button_press_before_the_switch_is_not_success_of_b(base_ctx):
+    """The button predicate latches; a press under ℓ_A must not count for B = button."""
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+
+    def presser_ctx():
+        presser = ExpertPolicy(base_ctx.world, base_ctx.library, fixed_task="button")
+        return _ctx(base_ctx, presser, source_horizon=200, target_horizon=5)
+
+    # the pressing expert, as task A = button, presses within the step count this gives
+    a_phase = run_trial(TrialSpec("switch", "test", "bare", "button", "plate", "done", 0, 0), presser_ctx())
+    assert a_phase["source_completed"] and a_phase["switch_step"] < 55
+    # the same presses happen under ℓ_plate before a switch at step 60; then it holds still
+    res = run_trial(TrialSpec("switch", "test", "bare", "plate", "button", "60", 0, 0), presser_ctx())
+    assert not res["success"] and res["steps_after_switch"] == 5
+
+
+def test_trial_specs_reject_bad_input():
+    from causeway_core.config import ConfigError
+    from causeway_core.eval.config import ProtocolConfig
+    from causeway_core.eval.trials import TrialSpec
 
     with pytest.raises(ValueError, match="timing"):
-        run_switch(world, HoldStill(), "plate", "button", "45", 0, 0)
+        TrialSpec("switch", "p", "bare", "plate", "button", "45", 0, 0)
     with pytest.raises(ValueError, match="different"):
-        run_switch(world, HoldStill(), "plate", "plate", "30", 0, 0)
-    with pytest.raises(ValueError, match=r"\(H, 7\)"):
-        run_from_scratch(world, HoldStill(h=0), "button", 0, 0, ProtocolConfig(horizon_from_scratch=2))
-    with pytest.raises(ValueError, match="horizon_from_scratch"):
-        ProtocolConfig(horizon_from_scratch=0)
+        TrialSpec("switch", "p", "bare", "plate", "plate", "30", 0, 0)
+    with pytest.raises(ValueError, match="scratch trial"):
+        TrialSpec("scratch", "p", "causeway", None, "plate", "scratch", 0, 0)
+    with pytest.raises(ValueError, match="scratch trial"):
+        TrialSpec("scratch", "p", "bare", "button", "plate", "scratch", 0, 0)
+    with pytest.raises(ConfigError, match="target_horizon"):
+        ProtocolConfig(target_horizon=0)
