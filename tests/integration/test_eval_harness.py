@@ -129,6 +129,12 @@ def test_full_suite_expands_to_every_trial_and_dry_run_writes_nothing(tmp_path, 
         eval_main([*base, "--suite", "full", "--methods", "bare"])
     with pytest.raises(SystemExit, match="no such folder"):
         eval_main([*base, "--pairs", "button:plate", "--methods", "bare"])
+    # a bundle that cannot load stops the sweep at once (no error record per trial); the device
+    # string reaches the worker's context as given
+    (tmp_path / "no-bundle").mkdir()
+    assert eval_main(["scratch", *base[1:], "--backend", "serial", "--device", "cuda:1"]) == 2
+    assert "device cuda:1): FileNotFoundError" in capsys.readouterr().err
+    assert not results.exists()
 
 
 def test_committed_results_still_render(tmp_path):

@@ -1,7 +1,6 @@
 """``causeway eval``: the paper's switch protocol, from-scratch success and Sec. III diagnostics in the sim.
 
-    causeway eval run --suite full --bundle checkpoints/sim/flow --label flow \
-        --results docs/results/sweep.jsonl --workers 15          # everything, one head (see below)
+    causeway eval run --suite full --bundle checkpoints/sim/flow --label flow --results sweep.jsonl --workers 15
     causeway eval run ... --dry-run                              # only print the trial counts
     causeway eval scratch --bundle ... --label flow --results ...  # from-scratch trials (ρ_B) only
     causeway eval run --bundle ... --pairs plate:button --methods bare,causeway --timings 30
@@ -163,7 +162,7 @@ def count_line(specs) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0].startswith("--"):
+    if argv and argv[0].startswith("--") and argv[0] != "--help":  # `causeway eval --bundle ...` = run
         argv = ["run", *argv]
     args = parse_args(argv)
     if args.command == "make-dev-bundle":
