@@ -22,8 +22,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
-import warnings
 import traceback
+import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any

@@ -2,9 +2,9 @@
 
 Paper Sec. V-A: one switch trial = (policy, method, ordered pair A→B, switch timing τ, initial
 state k, rollout r); one from-scratch trial = (policy, task B, k, r), a sample of ρ_B (Sec. III-A,
-the reference of Eq. 1). Its outcome depends only on the spec (MuJoCo is deterministic, the torch RNG is
-seeded from the spec, torch runs single-threaded), so a trial may run in any process on any
-backend and give the same numbers.
+the reference of Eq. 1). Its outcome depends only on the spec (MuJoCo is deterministic, the torch
+RNG is seeded from the spec, torch runs single-threaded), so a trial may run in any process on
+any backend and give the same numbers.
 
 Results are JSON Lines, one finished trial per line, appended (and flushed, fsync'd) as each
 trial finishes; re-running the same sweep skips the trial ids already present with a result, so
