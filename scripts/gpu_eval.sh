@@ -5,19 +5,25 @@
 #                                 loads, stripped) from this project's .venv, as a site-packages tree
 #   .carry_eval/wheels/*.whl      lerobot 0.6.1 and its small pure-Python deps (the device's transformers
 #                                 and tokenizers are used)
+#   .gl/*.deb                     the GL vendor-neutral loaders (libEGL.so.1 ...; the device has only
+#                                 NVIDIA's EGL vendor library), fetched here once with
+#                                 `apt-get download libegl1 libglvnd0 libopengl0 libgl1 libglx0 libgles2`
+# Carry both: run(carry=[".carry_eval", ".gl"]).
 # Usage (device): bash scripts/gpu_eval.sh -- <causeway eval arguments> [;; <more eval arguments> ...]
 #   each ";;"-separated argument list is one `causeway eval` command, run in order; results files
 #   are resumable, so a call cut short by the time limit loses only unfinished trials.
 set -uo pipefail
+for f in .gl/*.deb; do [ -f "$f" ] && dpkg -x "$f" /; done; ldconfig
 mkdir -p /tmp/site
-python3 -m pip install -q --no-index --no-deps --target /tmp/site .carry_eval/wheels/*.whl || exit 1
+python3 -m pip install -q --no-index --no-deps --upgrade --target /tmp/site .carry_eval/wheels/*.whl || exit 1
 tar -C /tmp/site -xJf .carry_eval/sim_site.tar.xz || exit 1
-export PYTHONPATH="/tmp/site:/tmp/site/cmeel.prefix/lib/python3.12/site-packages:$PWD/causeway_core:$PWD/sim_bridge"
+src="${CAUSEWAY_SRC:-$PWD}"  # a source snapshot (e.g. git archive HEAD in .carry_eval/src) or the tree
+export PYTHONPATH="/tmp/site:/tmp/site/cmeel.prefix/lib/python3.12/site-packages:$src/causeway_core:$src/sim_bridge"
 export LD_LIBRARY_PATH="/tmp/site/cmeel.prefix/lib:${LD_LIBRARY_PATH:-}"
 export MUJOCO_GL=egl HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
 nvegl=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
 [ -f "$nvegl" ] && export __EGL_VENDOR_LIBRARY_FILENAMES="$nvegl"
-python3 -c "import mujoco, pinocchio, lerobot; print('mujoco', mujoco.__version__, 'pinocchio', pinocchio.__version__)" || exit 1
+python3 -c "import mujoco, pinocchio, lerobot; mujoco.GLContext(64, 64).make_current(); print('mujoco', mujoco.__version__, 'EGL ok; pinocchio', pinocchio.__version__)" || exit 1
 [ "${1:-}" = "--" ] && shift
 args=()
 status=0

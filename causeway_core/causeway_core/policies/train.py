@@ -81,7 +81,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--num-workers", type=int, default=0, help="dataset decoding workers")
     p.add_argument("--log-every", type=int, default=100)
     p.add_argument("--time-budget-s", type=float, default=None,
-                   help="wall-clock budget (data loading included): fewer steps if the rate needs it")
+                   help="wall-clock budget (data loading included): fewer steps if the rate of steps "
+                        "50-300 needs it (runs of at most 300 steps are not cut)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default 1 on CPU: oversubscribed shared cores train ~10x slower)")
     return p.parse_args(argv)
@@ -176,9 +177,12 @@ def main(argv: list[str] | None = None) -> int:
         if step == 50:
             print(f"[train] first 50 steps: {time.time() - t_train:.1f} s, {data_s:.1f} s of it batch sampling",
                   flush=True)
-        if args.time_budget_s and step == 50:  # fit the run (and its LR schedule) into the budget
-            rate = 50 / max(time.time() - t_train, 1e-9)
-            fit = 50 + int(max(0.0, args.time_budget_s - (time.time() - t0)) * rate)
+            t_50 = time.time()
+        if args.time_budget_s and step == 300:  # fit the run (and its LR schedule, still warming up) into
+            # the budget, at the rate of steps 50-300: the first steps include CUDA start-up and ran ~2.5x
+            # slower on the H100, which once cut a run to 40 % of its budget
+            rate = 250 / max(time.time() - t_50, 1e-9)
+            fit = 300 + int(max(0.0, args.time_budget_s - (time.time() - t0)) * rate)
             if fit < steps:
                 budget_note = f"steps cut from {steps} to {fit} to fit --time-budget-s {args.time_budget_s:g}"
                 print(f"[train] {budget_note} ({rate:.1f} steps/s)", flush=True)
