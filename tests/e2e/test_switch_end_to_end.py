@@ -26,9 +26,9 @@ def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
     assert not out.note, out.note
     phases = [p for _, p in out.phases]
     assert any(p in ("RELEASE", "PREPOINT", "APPROACH", "DWELL") for p in phases), phases
-    # Re-entry is what the write does reliably on this head (Reach 83 % in docs/results/flow_switch.md);
-    # completion after handoff is the frozen policy's (Fin|R 15 % there), so it is reported, not
-    # required: the sim's predicate was read either way.
+    # Re-entry is what the write does reliably on this head (Reach 61 % over the cross-object cells of
+    # docs/results/sweep/h100.md); completion after handoff is the frozen policy's (Fin|R 5 % there),
+    # so it is reported, not required: the sim's predicate was read either way.
     assert out.reentry_after_s is not None, f"no re-entry into the handoff neighbourhood; phases {out.phases}"
     assert isinstance(out.success, bool)
 
