@@ -69,7 +69,6 @@ def main(argv: list[str] | None = None) -> int:
         curve = gate_curve(list(latest.values()), head)
         curve["command"] = "python bench/gate_curve.py " + " ".join(shlex.quote(a) for a in argv)
         curve["eval_command"] = "causeway eval " + " ".join(shlex.quote(a) for a in gate_argv)
-        curve["wall_s_this_run"] = round(wall, 1)
         paths = write_gate_curve(curve, args.out / f"gate_{head}")
         print(f"[gate] {head}: {curve['n_trials']} trials ({wall:.0f} s) -> " + ", ".join(map(str, paths)))
         print(json.dumps({"write_site": curve["site_choice"]["write_site"],

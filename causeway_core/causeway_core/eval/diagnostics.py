@@ -401,7 +401,8 @@ def gate_curve(records: list[dict], label: str, edges: Sequence[float] = GATE_DI
     Per bin (pooled over pairs, probe steps, states, rollouts): ‖Δa‖ [m], ‖Δa‖ relative to the
     step-0 value of the same (A, B, k, r), the noise floor [m]; per layer ‖Δh̄_L‖ (absolute and
     relative to step 0), the gradient-write response [m] and alignment cos(Δ motion, u^p); the
-    CAA alignment — each as median and IQR.
+    CAA alignment — each as median and IQR. ``by_step``: distance, ‖Δa‖ and noise floor per
+    probe step along A.
     """
     gate = _gate_records(records, label)
     layers = list(gate[0]["result"]["layers"])
@@ -446,6 +447,11 @@ def gate_curve(records: list[dict], label: str, edges: Sequence[float] = GATE_DI
         "layers": layers,
         "site": gate[0]["result"]["site"],
         "bins": bins,
+        "by_step": [{"step": t, "hand_object_m": quartiles([r["result"]["hand_object_m"] for r in at]),
+                     "delta_a_m": quartiles([r["result"]["delta_a_m"] for r in at]),
+                     "noise_floor_m": quartiles([r["result"].get("noise_floor_m") for r in at])}
+                    for t in sorted({int(r["spec"]["timing"]) for r in gate})
+                    for at in [[r for r in gate if int(r["spec"]["timing"]) == t]]],
         "site_choice": choose_write_site(records, label),
     }
 

@@ -72,6 +72,8 @@ def test_gate_curve_bins_and_site_choice_at_gated_states():
     near = curve["bins"][0]
     assert near["delta_a_m"]["median"] == pytest.approx(0.05)
     assert near["delta_a_rel"]["median"] == pytest.approx((0.05 + 0.9) / 2)
+    assert [(s["step"], s["delta_a_m"]["n"]) for s in curve["by_step"]] == [(0, 2), (30, 1), (40, 1)]
+    assert curve["by_step"][0]["delta_a_m"]["median"] == pytest.approx(0.15)
     # only the (k=0, step 30) state is gated (0.05 <= 0.1 of its start); the (k=1, step 40) one is not
     choice = curve["site_choice"]
     assert choice["n_gated_states"] == 1 and choice["fallback"] is None
