@@ -3,12 +3,16 @@
 For CI (CPU tests) and the CPU latency mode: the classes, forward code, KV-cache path and sampling
 loops are LeRobot's own; only widths, depths and image sizes are small. π0.5 hard-codes its Gemma
 variants (``get_gemma_config``) and the SigLIP tower size inside ``PaliGemmaWithExpertModel``; the
-builder swaps those two factories for the duration of construction only.
+builder swaps those two factories for the duration of construction only. SmolVLA reads its VLM
+config and processor from ``config.vlm_model_name``; ``write_tiny_smolvlm_dir`` writes a tiny local
+SmolVLM directory (config, word-level tokenizer, processor configs) for it, so nothing patches the
+classes.
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
 from dataclasses import dataclass
 
 import torch
@@ -124,3 +128,138 @@ def build_tiny_act(chunk_size: int = 10, dim_model: int = 32, image_size: int = 
     )
     torch.manual_seed(seed)
     return ACTPolicy(config).to(device).eval()
+
+
+# --- SmolVLA ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TinySmolVLASpec:
+    """A shrunken SmolVLM2 backbone + SmolVLA action expert (LeRobot's defaults in brackets).
+
+    The text model is a Llama of ``text_depth`` layers; with ``self_attn_every_n_layers`` = 2 the
+    expert alternates self-attention (even layers) and cross-attention to the VLM KV (odd layers),
+    as SmolVLA does. Expert width = ``expert_width_multiplier`` × ``text_width``.
+    """
+
+    text_width: int = 64  # [960]
+    text_depth: int = 4  # [32, truncated to num_vlm_layers = 16]
+    num_heads: int = 4  # [15]
+    num_kv_heads: int = 2  # [5]
+    head_dim: int = 16  # [64]
+    text_mlp: int = 128
+    expert_width_multiplier: float = 0.75  # [0.75]
+    self_attn_every_n_layers: int = 2  # [2]
+    vision_width: int = 32  # [768]
+    vision_depth: int = 1  # [12]
+    image_size: int = 32  # [512]
+    patch_size: int = 8  # [16]
+    scale_factor: int = 2  # pixel-shuffle factor of the connector [4]
+    chunk_size: int = 10  # [50]
+    num_steps: int = 3  # K [10]
+    action_dim: int = 7
+    state_dim: int = 8
+    max_dim: int = 8  # max_state_dim = max_action_dim [32]
+    tokenizer_max_length: int = 16  # [48]
+    cameras: tuple[str, ...] = ("observation.images.front", "observation.images.wrist")
+    words: tuple[str, ...] = (
+        "press", "the", "button", "put", "corn", "in", "drawer", "pick", "up", "cup", "open",
+        "close", "shelf", "on", "a", "to", "please",
+    )
+
+
+# SmolVLM's processor reads these names off its tokenizer (``tokenizer.fake_image_token`` ...).
+_SMOLVLM_SPECIAL = {
+    "fake_image_token": "<fake_token_around_image>",
+    "global_image_token": "<global-img>",
+    "image_token": "<image>",
+    "end_of_utterance_token": "<end_of_utterance>",
+}
+
+
+def write_tiny_smolvlm_dir(path, spec: TinySmolVLASpec = TinySmolVLASpec()):
+    """Write a local SmolVLM model directory (config.json, tokenizer, image/video processor configs)
+    that ``AutoConfig`` / ``AutoProcessor`` / ``AutoTokenizer.from_pretrained`` load offline.
+
+    The tokenizer is a word-level ``tokenizers`` model built here (special tokens, ``spec.words``,
+    and "\\n" as its own token, so LeRobot's newline-terminated task prompt tokenises fully; other
+    words map to <unk>). No weights are written: SmolVLA builds the VLM from the config
+    (``load_vlm_weights=False``). Returns the directory path.
+    """
+    from pathlib import Path
+
+    from tokenizers import Regex, Tokenizer, models, pre_tokenizers
+    from transformers import PreTrainedTokenizerFast, SmolVLMConfig, SmolVLMProcessor
+    from transformers.models.smolvlm.image_processing_smolvlm import SmolVLMImageProcessor
+    from transformers.models.smolvlm.video_processing_smolvlm import SmolVLMVideoProcessor
+
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    tokens = ["<pad>", "<unk>", "<|im_start|>", *_SMOLVLM_SPECIAL.values(), "<video>", "\n", *spec.words]
+    vocab = {t: i for i, t in enumerate(dict.fromkeys(tokens))}
+    backend = Tokenizer(models.WordLevel(vocab=vocab, unk_token="<unk>"))
+    backend.pre_tokenizer = pre_tokenizers.Sequence([
+        pre_tokenizers.Split(Regex(r"[^\S\n]+"), behavior="removed"),  # whitespace except newline
+        pre_tokenizers.Split("\n", behavior="isolated"),
+    ])
+    tokenizer = PreTrainedTokenizerFast(
+        tokenizer_object=backend, unk_token="<unk>", pad_token="<pad>", bos_token="<|im_start|>",
+        eos_token="<end_of_utterance>", extra_special_tokens=dict(_SMOLVLM_SPECIAL),
+        model_max_length=spec.tokenizer_max_length * 4,
+    )
+    side = {"longest_edge": spec.image_size}
+    processor = SmolVLMProcessor(
+        image_processor=SmolVLMImageProcessor(do_image_splitting=False, size=side, max_image_size=side),
+        tokenizer=tokenizer,
+        video_processor=SmolVLMVideoProcessor(),
+        image_seq_len=(spec.image_size // spec.patch_size) ** 2 // spec.scale_factor**2,
+    )
+    processor.save_pretrained(str(out))
+    SmolVLMConfig(
+        text_config=dict(
+            model_type="llama", vocab_size=len(vocab), hidden_size=spec.text_width,
+            intermediate_size=spec.text_mlp, num_hidden_layers=spec.text_depth,
+            num_attention_heads=spec.num_heads, num_key_value_heads=spec.num_kv_heads,
+            head_dim=spec.head_dim, max_position_embeddings=256, pad_token_id=vocab["<pad>"],
+        ),
+        vision_config=dict(
+            hidden_size=spec.vision_width, intermediate_size=spec.vision_width * 2,
+            num_hidden_layers=spec.vision_depth, num_attention_heads=2,
+            image_size=spec.image_size, patch_size=spec.patch_size,
+        ),
+        scale_factor=spec.scale_factor,
+        image_token_id=vocab["<image>"],
+        pad_token_id=vocab["<pad>"],
+    ).save_pretrained(str(out))
+    return out
+
+
+def build_tiny_smolvla(vlm_dir, spec: TinySmolVLASpec = TinySmolVLASpec(), seed: int = 0, device: str = "cpu"):
+    """A SmolVLAPolicy (LeRobot's class) whose VLM config and processor come from ``vlm_dir``
+    (see ``write_tiny_smolvlm_dir``), random weights, ``load_vlm_weights=False``: nothing is
+    fetched. ``HF_HUB_OFFLINE`` is honoured by transformers; a hub id here would fail offline."""
+    from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot.policies.smolvla.configuration_smolvla import SmolVLAConfig
+    from lerobot.policies.smolvla.modeling_smolvla import SmolVLAPolicy
+
+    features = {k: PolicyFeature(type=FeatureType.VISUAL, shape=(3, spec.image_size, spec.image_size)) for k in spec.cameras}
+    features["observation.state"] = PolicyFeature(type=FeatureType.STATE, shape=(spec.state_dim,))
+    config = SmolVLAConfig(
+        input_features=features,
+        output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(spec.action_dim,))},
+        chunk_size=spec.chunk_size,
+        n_action_steps=spec.chunk_size,
+        num_steps=spec.num_steps,
+        vlm_model_name=str(vlm_dir),
+        load_vlm_weights=False,
+        resize_imgs_with_padding=(spec.image_size, spec.image_size),
+        tokenizer_max_length=spec.tokenizer_max_length,
+        num_vlm_layers=spec.text_depth,
+        self_attn_every_n_layers=spec.self_attn_every_n_layers,
+        expert_width_multiplier=spec.expert_width_multiplier,
+        max_state_dim=spec.max_dim,
+        max_action_dim=spec.max_dim,
+        device=device,
+    )
+    torch.manual_seed(seed)
+    with contextlib.redirect_stdout(io.StringIO()):  # SmolVLMWithExpertModel prints "Reducing the number of VLM layers"
+        policy = SmolVLAPolicy(config)
+    return policy.to(device).eval()
