@@ -22,6 +22,12 @@ returns the policy's own chunk; with the write on, the chunk the policy decodes 
 representation. If the write fails (NaN or zero gradient, say), the plan falls back to the bare
 chunk and says why; if the policy's chunk itself is non-finite, :class:`PlanError` is raised and
 the caller holds.
+
+Reproducible decoding: iterative heads (flow matching, diffusion; Sec. V-A) start every chunk from
+noise. ``plan(obs, seed=...)`` draws that noise from torch's RNG re-seeded with ``seed`` for this
+one decode (the global RNG is restored afterwards), so a chunk is a function of (observation,
+instruction, schedule decision, seed). The ROS node passes ``chunk_seed(noise_seed, n)`` with n =
+chunks decoded since the instruction, which ``causeway replay --policy`` reproduces offline.
 """
 
 from __future__ import annotations
@@ -42,6 +48,19 @@ from causeway_core.state import GripperState, gripper_state, object_centric_stat
 from causeway_core.tasks import TaskLibrary, TaskSpec
 
 Method = Literal["bare", "causeway"]
+
+
+def chunk_seed(base: int, chunk_number: int) -> int:
+    """Noise seed of the ``chunk_number``-th chunk (0-based) after an instruction, for ``base``.
+
+    A fixed integer mix (not Python's salted ``hash``): the same in every process and run."""
+    if chunk_number < 0:
+        raise ValueError(f"chunk_number must be >= 0, got {chunk_number}")
+    x = (int(base) * 0x9E3779B97F4A7C15 + int(chunk_number) * 0xBF58476D1CE4E5B9 + 0x94D049BB133111EB)
+    x &= (1 << 64) - 1
+    x ^= x >> 31
+    x = (x * 0xD6E8FEB86659FD93) & ((1 << 64) - 1)
+    return int(x >> 2)  # 62 bits: torch.manual_seed accepts it on every device
 
 
 class PlanError(RuntimeError):
@@ -222,8 +241,22 @@ class CausewayController:
 
     # ------------------------------------------------------------------ inference step
 
-    def plan(self, obs: RobotObservation) -> Plan:
-        """Decode one chunk for ``obs`` under the current instruction and schedule decision."""
+    def plan(self, obs: RobotObservation, seed: int | None = None) -> Plan:
+        """Decode one chunk for ``obs`` under the current instruction and schedule decision.
+
+        seed: re-seed torch's RNG for this decode (the decoding noise, see the module docstring);
+        None draws from the global RNG as it stands (the evaluation harness seeds it per trial)."""
+        if seed is None:
+            return self._plan(obs)
+        import torch
+
+        device = getattr(self.policy, "device", None)
+        devices = [device] if getattr(device, "type", None) == "cuda" else []
+        with torch.random.fork_rng(devices=devices):
+            torch.manual_seed(int(seed))
+            return self._plan(obs)
+
+    def _plan(self, obs: RobotObservation) -> Plan:
         switch = self._switch
         if switch is None:
             raise PlanError("no instruction yet: nothing to decode")

@@ -4,6 +4,9 @@
   and ``metadata.yaml``; prints what was recovered per file. ``causeway bag info BAG``: topics,
   counts, time range and the run's provenance records.
 - ``causeway replay BAG [--rate R] [--topics T ...] [--loop] [--clock HZ]``: republish over DDS.
+- ``causeway replay BAG --policy CKPT [--json] [--tolerance RAD]``: re-decode the recorded
+  observations offline through the policy node's controller and report the divergence from the
+  recorded commands (:mod:`.bag.redecode`); exit 1 when it exceeds the tolerance, 2 on bad input.
 - ``causeway view BAG [-o OUT.rrd] [--spawn]``: Rerun recording of the run.
 
 ``python -m causeway_ros.bag_cli {bag,replay,view} ...`` runs the same functions.
@@ -71,9 +74,27 @@ def main_bag(argv: list[str] | None = None) -> int:
 
 
 def main_replay(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="causeway replay",
-                                     description="republish a bag over DDS with its original timing")
+    from .bag.divergence import ALLOWED_SHARE, DEFAULT_GRIPPER_TOLERANCE, DEFAULT_TOLERANCE_RAD
+
+    parser = argparse.ArgumentParser(
+        prog="causeway replay",
+        description="republish a bag over DDS with its original timing; with --policy, re-decode it offline "
+                    "and report the divergence from the recorded commands")
     parser.add_argument("bag", type=Path)
+    offline = parser.add_argument_group("offline re-decode (--policy)")
+    offline.add_argument("--policy", type=Path, default=None, metavar="CKPT",
+                         help="policy bundle to re-decode the recorded observations with")
+    offline.add_argument("--json", action="store_true", help="print the divergence report as JSON")
+    offline.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_RAD, metavar="RAD",
+                         help=f"a command diverges when a joint differs by more than RAD (default "
+                              f"{DEFAULT_TOLERANCE_RAD}: the same checkpoint re-decodes to 0, another checkpoint or "
+                              f"gain profile diverges by ~1e-2); exit 1 when more than {100 * ALLOWED_SHARE:g}%% diverge")
+    offline.add_argument("--gripper-tolerance", type=float, default=DEFAULT_GRIPPER_TOLERANCE,
+                         help=f"the same for the gripper closure, 0 open .. 1 closed (default {DEFAULT_GRIPPER_TOLERANCE})")
+    offline.add_argument("--device", default="cpu", help="torch device for the policy")
+    offline.add_argument("--method", choices=["causeway", "bare"], default=None, help="override the recorded method")
+    offline.add_argument("--gain-profile", default=None, help="override the recorded gain profile")
+    offline.add_argument("--noise-seed", type=int, default=None, help="override the recorded noise_seed")
     parser.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
     parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
@@ -83,6 +104,8 @@ def main_replay(argv: list[str] | None = None) -> int:
     parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                         help="first wait up to S seconds until every replayed topic has a subscriber")
     args = parser.parse_args(argv)
+    if args.policy is not None:
+        return _redecode(args)
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -117,6 +140,24 @@ def main_replay(argv: list[str] | None = None) -> int:
           ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) +
           (f"; /clock ticks={report.clock_ticks}" if args.clock else ""))
     return 0
+
+
+def _redecode(args: argparse.Namespace) -> int:
+    import contextlib
+
+    from .bag.redecode import RedecodeConfig, redecode
+
+    try:
+        config = RedecodeConfig(policy=args.policy, device=args.device, method=args.method,
+                                gain_profile=args.gain_profile, noise_seed=args.noise_seed,
+                                tolerance_rad=args.tolerance, gripper_tolerance=args.gripper_tolerance)
+        with contextlib.redirect_stdout(sys.stderr):  # loaders print; stdout is the report (--json)
+            report = redecode(args.bag, config)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"causeway replay: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(report.to_dict(), indent=2) if args.json else report.summary())
+    return 0 if report.passed else 1
 
 
 def main_view(argv: list[str] | None = None) -> int:

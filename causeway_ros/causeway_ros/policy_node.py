@@ -12,6 +12,13 @@ evaluation harness runs. Threads:
   current chunk and swaps in the new one when it is ready, skipping the actions whose time
   passed while it was decoded.
 
+Decoding is reproducible: the n-th chunk after an instruction is decoded with the noise seed
+``causeway_core.controller.chunk_seed(noise_seed, n)`` (n restarts at 0 on every instruction;
+/causeway/status ``chunk_index`` counts all chunks since start), so a fresh node fed a recorded
+session (``causeway replay BAG``) draws the same noise, and ``causeway replay BAG --policy CKPT``
+re-decodes the same chunks offline. A seed from the observation stamp would not do: which
+/joint_states sample the inference thread sees is a race.
+
 Holding (empty trajectory: ros2_control's JointTrajectoryController stops and holds) happens on
 stale joint states or images, on a non-finite chunk, when the chunk runs out, and between
 ``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
@@ -58,7 +65,27 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
     ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
     ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
+    ("noise_seed", 0, "base seed of the decoding noise (chunk n after an instruction: chunk_seed(noise_seed, n))"),
 )
+
+
+def load_controller(path, device: str = "cpu", gain_profile: str | None = None, method: str = "causeway",
+                    n_action_steps: int = 8, control_dt: float = 0.1, cameras: tuple[str, ...] = ("front", "wrist")):
+    """The node's :class:`CausewayController` for the bundle at ``path``, and the bundle (also what
+    ``causeway replay --policy`` re-decodes with)."""
+    from causeway_core.bundle import load_bundle
+    from causeway_core.config import load_basin_config, load_schedule_config
+    from causeway_core.controller import CausewayController, ControllerConfig
+    from causeway_core.kinematics import XArm6Kinematics
+    from causeway_core.tasks import load_task_library
+
+    library = load_task_library()
+    basin = load_basin_config()
+    bundle = load_bundle(path, library, basin, device=device, gain_profile=gain_profile)
+    config = ControllerConfig(method=method, n_action_steps=n_action_steps, control_dt=control_dt, cameras=cameras)
+    controller = CausewayController(bundle.policy, XArm6Kinematics(), library, bundle.reentry, bundle.gains,
+                                    load_schedule_config(), basin, config)
+    return controller, bundle
 
 
 @dataclass
@@ -81,6 +108,7 @@ class PolicyNode(Node):
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
         self.cameras = tuple(p("cameras"))
+        self.noise_seed = int(p("noise_seed"))
 
         self.rejections = RejectionLog(report=lambda cause, detail: self.get_logger().warning(f"[{cause}] {detail}"))
         self.controller = (controller_factory or self._load_controller)()
@@ -98,7 +126,9 @@ class PolicyNode(Node):
         self._holding_reason: str | None = None
         self._last_message = ""
         self._chunks = 0
+        self._chunks_since_instruction = 0  # n of chunk_seed(noise_seed, n)
         self._plan_requested = threading.Event()
+        self._plan_pending = False  # a decode is asked for or running: ticks do not ask again
         self._plan_serial = 0  # bumped on a new instruction: plans of older instructions are dropped
         self._shutdown = threading.Event()
 
@@ -131,32 +161,18 @@ class PolicyNode(Node):
     # ------------------------------------------------------------------ setup
 
     def _load_controller(self):
-        from causeway_core.bundle import load_bundle
-        from causeway_core.config import load_basin_config, load_schedule_config
-        from causeway_core.controller import CausewayController, ControllerConfig
-        from causeway_core.kinematics import XArm6Kinematics
-        from causeway_core.tasks import load_task_library
-
         path = str(self.get_parameter("policy").value)
         if not path:
             raise ValueError("parameter 'policy' (policy bundle folder) is required")
-        library = load_task_library()
-        basin = load_basin_config()
-        bundle = load_bundle(
-            path, library, basin, device=str(self.get_parameter("device").value),
+        controller, bundle = load_controller(
+            path, device=str(self.get_parameter("device").value),
             gain_profile=str(self.get_parameter("gain_profile").value) or None,
-        )
-        config = ControllerConfig(
             method=str(self.get_parameter("method").value),
             n_action_steps=int(self.get_parameter("n_action_steps").value),
-            control_dt=self.dt,
-            cameras=tuple(self.get_parameter("cameras").value),
+            control_dt=self.dt, cameras=tuple(self.get_parameter("cameras").value),
         )
         self.get_logger().info(f"loaded {path} (gains '{bundle.gain_profile}', tasks {sorted(bundle.reentry)})")
-        return CausewayController(
-            bundle.policy, XArm6Kinematics(), library, bundle.reentry, bundle.gains,
-            load_schedule_config(), basin, config,
-        )
+        return controller
 
     # ------------------------------------------------------------------ inputs (store only)
 
@@ -209,12 +225,15 @@ class PolicyNode(Node):
             return
         with self._lock:
             self._plan_serial += 1
-            self._cursor = None  # re-plan at once under the new instruction
+            self._chunks_since_instruction = 0
+            # Re-plan under the new instruction at the next control tick, after its schedule step:
+            # the first chunk after a switch is decided by that step (bare inside S_B(g), else the
+            # write; Sec. IV-B), as in the evaluation harness, not by a race with the timer.
+            self._cursor = None
         self._last_message = update.reason
         self.get_logger().info(
             f"instruction {text[:80]!r} -> {update.task.name if update.task else 'unknown'}: {update.reason}"
         )
-        self._plan_requested.set()
         self._publish_status(instruction=text)
 
     # ------------------------------------------------------------------ services
@@ -229,7 +248,7 @@ class PolicyNode(Node):
         self._stopped = False
         with self._lock:
             self._cursor = None
-        self._plan_requested.set()
+        self._request_plan()
         response.success, response.message = True, "resumed; re-planning from the current state"
         return response
 
@@ -278,13 +297,13 @@ class PolicyNode(Node):
         if cursor is None or cursor.index >= len(cursor.chunk):
             if cursor is not None:
                 self._hold("bad_chunk", "chunk ran out before the next one was decoded")
-            self._plan_requested.set()
+            self._request_plan()
             return
         action = cursor.chunk[cursor.index]
         cursor.index += 1
         cursor.executed += 1
         if cursor.executed >= self.n_action_steps:
-            self._plan_requested.set()
+            self._request_plan()
         try:
             q_target, closure, converged = self.controller.joint_target(obs.joint_positions, action)
         except ValueError as exc:
@@ -304,22 +323,38 @@ class PolicyNode(Node):
 
     # ------------------------------------------------------------------ inference thread
 
+    def _request_plan(self) -> None:
+        """Ask the inference thread for a chunk, unless one is already asked for or decoding: a
+        decode slower than a tick must not be followed by a second one that replaces its chunk
+        after one action (that would make the command stream depend on decode timing)."""
+        with self._lock:
+            if self._plan_pending:
+                return
+            self._plan_pending = True
+        self._plan_requested.set()
+
+    def _plan_done(self) -> None:
+        with self._lock:
+            self._plan_pending = False
+
     def _inference_loop(self) -> None:
-        from causeway_core.controller import PlanError
+        from causeway_core.controller import PlanError, chunk_seed
 
         while not self._shutdown.is_set():
             if not self._plan_requested.wait(timeout=0.1):
                 continue
             self._plan_requested.clear()
             if self._stopped or self.controller.instruction is None:
+                self._plan_done()
                 continue
             obs = self._snapshot()
             if obs is None:
+                self._plan_done()
                 continue
             with self._lock:
-                serial = self._plan_serial
+                serial, number = self._plan_serial, self._chunks_since_instruction
             try:
-                plan = self.controller.plan(obs)
+                plan = self.controller.plan(obs, seed=chunk_seed(self.noise_seed, number))
             except (PlanError, ValueError) as exc:
                 self._hold("bad_chunk", f"no usable chunk: {exc}")
                 time.sleep(self.dt)
@@ -335,10 +370,12 @@ class PolicyNode(Node):
                 self._last_message = plan.fallback
             skip = int(max(0.0, self._now() - plan.obs_stamp) // self.dt)  # actions whose time passed
             with self._lock:
+                self._plan_pending = False
                 if serial != self._plan_serial:
                     continue  # an instruction arrived while decoding: this chunk is for the old one
                 self._cursor = _ChunkCursor(plan.chunk, min(skip, len(plan.chunk) - 1), 0, plan)
                 self._chunks += 1
+                self._chunks_since_instruction += 1
             self._publish_status(plan=plan)
 
     # ------------------------------------------------------------------ status

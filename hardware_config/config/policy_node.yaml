@@ -13,3 +13,4 @@ policy_node:
     cameras: [front, wrist]
     initial_instruction: ""
     status_rate_hz: 2.0
+    noise_seed: 0               # decoding noise of chunk n after an instruction: chunk_seed(noise_seed, n)

@@ -1,0 +1,314 @@
+"""Issue 8: a recorded session reproduces its command stream — replayed over DDS into a FRESH
+policy node (separate processes, installed executables), and re-decoded offline through the
+node's controller (``causeway replay BAG --policy CKPT``).
+
+One session is recorded for the module: a fake xArm in this process (tests/support/fake_robot.py:
+a still arm, constant camera frames) with the hand above the plate, the installed policy_node
+with an UNTRAINED flow-head development bundle (iterative decoding: every chunk depends on its
+noise seed) and the recorder. "press the button" engages the write: the hand is outside the
+button's entry basin. The arm does not move, so every command is a function of the decoded
+action alone and a reproduced command is equal to round-off, not merely close.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from support.fake_robot import HOME_Q, FakeRobot
+
+REPO = Path(__file__).resolve().parents[2]
+INSTALL = REPO / "ros2_ws" / "install"
+POLICY_NODE = INSTALL / "causeway_ros" / "lib" / "causeway_ros" / "policy_node"
+PARAMS = REPO / "hardware_config" / "config" / "policy_node.yaml"
+INSTRUCTION = "press the button"
+HAND_ABOVE_PLATE = (0.27, 0.30, 0.15)  # m, link_base: outside the button's S_B(g)
+ARM = "/xarm6_traj_controller/joint_trajectory"
+INPUTS = ("/joint_states", "/camera/front/image_raw", "/camera/wrist/image_raw", "/causeway/objects",
+          "/causeway/instruction")
+SAME_RAD = 1e-6  # two commands are the same command (float round-off between processes: ~1e-12)
+DT = 0.1  # s, control period of hardware_config/config/policy_node.yaml
+N_ACTIONS = 8  # actions executed per chunk (n_action_steps there)
+
+pytestmark = [pytest.mark.ros, pytest.mark.models]
+slow = pytest.mark.slow  # the tests on the recorded session (the recording takes ~20 s on 2 cores)
+
+
+def _isolated_env(tmp: Path) -> dict[str, str]:
+    ros_home = tmp / "ros_home"
+    ros_home.mkdir(exist_ok=True)
+    # tests/conftest.py gives test i of this process domain 1 + (7 pid + i) % 100; i stays far below 53.
+    return dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() * 7 + 53) % 100),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_HOME=str(ros_home), ROS_LOG_DIR=str(ros_home / "log"),
+                RCUTILS_LOGGING_BUFFERED_STREAM="0")
+
+
+def _start_node(bundle: Path, env: dict, log: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(POLICY_NODE), "--ros-args", "--params-file", str(PARAMS), "-p", f"policy:={bundle}",
+                             "-p", "device:=cpu"], env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 20) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _hand_above_plate() -> list[float]:
+    from causeway_core.kinematics import XArm6Kinematics
+
+    kin = XArm6Kinematics()
+    _, R = kin.fk(np.array(HOME_Q))
+    ik = kin.ik(np.array(HAND_ABOVE_PLATE, float), R, np.array(HOME_Q))
+    assert ik.converged
+    return [float(x) for x in ik.q]
+
+
+def _moves(arm_cmds) -> list[tuple[float, np.ndarray]]:
+    return [(t, np.array(m.points[-1].positions)) for t, m in arm_cmds if m.points]
+
+
+@pytest.fixture(scope="module")
+def session(dev_bundle, tmp_path_factory):
+    """Record ~6 s of the node commanding after the instruction: (bag, isolated env, bundle)."""
+    if not POLICY_NODE.is_file():
+        pytest.skip("policy_node is not installed (scripts/build_ws.sh)")
+    tmp = tmp_path_factory.mktemp("session")
+    env = _isolated_env(tmp)
+    saved = dict(os.environ)
+    os.environ.update(env)  # the FakeRobot (this process) joins the same isolated domain
+    node = _start_node(dev_bundle, env, tmp / "policy_node.log")
+    robot = FakeRobot(q=_hand_above_plate())
+    recorder = None
+    bag = tmp / "run" / "bag"
+    try:
+        log = lambda: (tmp / "policy_node.log").read_text()  # noqa: E731
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() >= 1 or node.poll() is not None,
+                                120), log()
+        assert node.poll() is None, log()
+        recorder = subprocess.Popen(  # after the node is up: the bag holds no minutes of start-up
+            [sys.executable, "-m", "causeway_ros.recorder", "--bag-dir", str(bag), "--policy-checkpoint",
+             str(dev_bundle), "--run-parameters", json.dumps({"policy": str(dev_bundle), "method": "causeway"})],
+            env=env, stdout=open(tmp / "recorder.log", "w"), stderr=subprocess.STDOUT)
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() >= 2, 60), "recorder"
+        robot.spin_for(1.0)
+        robot.instruct(INSTRUCTION)
+        assert robot.spin_until(lambda: _moves(robot.arm_cmds), 60), log()
+        robot.spin_for(5.0)
+        assert len(_moves(robot.arm_cmds)) >= 40, log()
+    finally:
+        robot.close()
+        _stop(node)
+        if recorder is not None:
+            _stop(recorder, 30)
+        os.environ.clear()
+        os.environ.update(saved)
+    yield bag, env, dev_bundle
+
+
+def _without_status(bag: Path, out: Path) -> Path:
+    from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
+    from causeway_ros.bag.writer import BagWriter, TopicInfo
+
+    files = resolve_files(bag)
+    writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
+    for topic in bag_topics(files).values():
+        if topic.name != "/causeway/status":
+            writer.add_topic(TopicInfo(topic.name, topic.type, topic.offered_qos_profiles))
+    for m in iter_messages(files):
+        if m.topic != "/causeway/status":
+            writer.write(m.topic, m.data, m.log_time_ns)
+    writer.close()
+    return out
+
+
+def _other_checkpoint(bundle: Path, out: Path) -> Path:
+    """The same bundle with its UNTRAINED weights drawn from another seed."""
+    import torch
+
+    from causeway_core.policies.sim_vla import SimVLAConfig, SimVLAPolicy
+
+    shutil.copytree(bundle, out)
+    torch.manual_seed(1)
+    SimVLAPolicy(SimVLAConfig.from_pretrained(bundle)).save_pretrained(out)
+    return out
+
+
+@slow
+def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, tmp_path):
+    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+
+    bag, _env, bundle = session
+    same = redecode(bag, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
+    assert same.passed, same.summary()
+    assert same.same_checkpoint is True
+    c = same.commands
+    assert c["matched"] == c["recorded"] >= 40 and c["recorded_only"] == c["redecoded_only"] == 0, same.summary()
+    assert same.joint_error_rad["max"] <= SAME_RAD and same.gripper_error["max"] <= SAME_RAD
+    ch = same.chunks
+    assert ch["compared"] == ch["recorded"] >= 5 and ch["phase_agree"] == ch["compared"], same.summary()
+    assert ch["mode_compared"] >= ch["compared"] - 1 and ch["mode_agree"] == ch["mode_compared"], same.summary()
+
+    # What the check is for: another checkpoint, another gain profile -> divergence, exit 1.
+    other = redecode(bag, RedecodeConfig(policy=_other_checkpoint(bundle, tmp_path / "other")))
+    gains = redecode(bag, RedecodeConfig(policy=bundle, gain_profile="parallel"))
+    for report in (other, gains):
+        assert not report.passed and report.joint_error_rad["median"] > report.tolerance_rad, report.summary()
+        assert report.diverging > 0.5 * report.commands["recorded"]
+    assert other.same_checkpoint is False and gains.same_checkpoint is True
+
+    # Without /causeway/status the chunk timing is modelled (a chunk is ready when asked for).
+    modelled = redecode(_without_status(bag, tmp_path / "no_status"), RedecodeConfig(policy=bundle))
+    assert modelled.chunk_timing == "modelled" and modelled.chunks["redecoded"] == ch["recorded"], modelled.summary()
+    assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
+
+
+@slow
+def test_redecode_cli_json_exit_codes_and_bad_input(session, tmp_path, capsys):
+    """``causeway replay BAG --policy CKPT``: 0 within tolerance, 1 beyond, 2 on bad input."""
+    from causeway_ros.bag_cli import main_replay
+
+    bag, _env, bundle = session
+    assert main_replay([str(bag), "--policy", str(bundle), "--json", "--tolerance", "1e-6"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["passed"] and report["joint_error_rad"]["max"] <= 1e-6
+    assert main_replay([str(bag), "--policy", str(bundle), "--noise-seed", "1"]) == 1  # other decoding noise
+    assert "commands diverge by more than 0.001 rad" in capsys.readouterr().out
+
+    broken = tmp_path / "broken"
+    shutil.copytree(bundle, broken)
+    (broken / "model.safetensors").write_bytes(b"not a checkpoint")
+    assert main_replay([str(bag), "--policy", str(broken)]) == 2
+    assert "cannot load policy bundle" in capsys.readouterr().err
+
+    truncated = tmp_path / "truncated"
+    shutil.copytree(bag, truncated)
+    (f,) = sorted(truncated.glob("*.mcap"))
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    assert main_replay([str(truncated), "--policy", str(bundle)]) == 2
+    assert "causeway bag repair" in capsys.readouterr().err
+
+
+def test_redecode_names_the_missing_topics(tmp_path, dev_bundle):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from causeway_ros.bag.redecode import RedecodeConfig, RedecodeError, redecode
+    from causeway_ros.bag.writer import BagWriter, TopicInfo
+
+    writer = BagWriter(tmp_path / "bag")  # a bag of one instruction: nothing to re-decode
+    writer.add_topic(TopicInfo("/causeway/instruction", "std_msgs/msg/String", []))
+    writer.write("/causeway/instruction", serialize_message(String(data=INSTRUCTION)), 1_000_000_000)
+    writer.close()
+    with pytest.raises(RedecodeError, match=r"lacks \['/joint_states', '/camera/front/image_raw', "
+                                            r"'/camera/wrist/image_raw', '/xarm6_traj_controller/joint_trajectory'\]"):
+        redecode(tmp_path / "bag", RedecodeConfig(policy=dev_bundle))
+
+
+class _Probe:
+    """The fresh node's commands and status, by wall time of arrival, in this process."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from trajectory_msgs.msg import JointTrajectory
+
+        from causeway_msgs.msg import Status
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("replay_probe", context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.arm: list[tuple[float, object]] = []
+        self.status: list[tuple[float, object]] = []
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointTrajectory, ARM, lambda m: self.arm.append((time.monotonic(), m)), qos)
+        self.node.create_subscription(Status, "/causeway/status", lambda m: self.status.append((time.monotonic(), m)), qos)
+
+    def spin_while(self, proc: subprocess.Popen, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self):
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _tick_numbers(times: list[float]) -> list[int]:
+    """Control tick of each command counted from the first (a late tick does not shift the rest;
+    a tick the timer skipped leaves a gap)."""
+    ticks = [0]
+    for a, b in zip(times, times[1:]):
+        ticks.append(ticks[-1] + max(1, round((b - a) / DT)))
+    return ticks
+
+
+@slow
+def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_path, monkeypatch):
+    """Tolerance: a command is reproduced when it equals (to SAME_RAD) the recorded command of the
+    same control tick or a neighbouring one; all but one per chunk of N_ACTIONS must be. Decode
+    timing a replay cannot fix (a decode ending just before or after a tick boundary) makes the
+    node skip one action more or less of a new chunk, which shifts the chunk by a tick and can bring
+    in one action the recording never executed."""
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    from causeway_ros.bag.reader import iter_messages, resolve_files
+
+    bag, env, bundle = session
+    recorded = [(m.log_time_ns * 1e-9, np.array(msg.points[-1].positions))
+                for m in iter_messages(resolve_files(bag), [ARM])
+                if (msg := deserialize_message(m.data, JointTrajectory)).points]
+    node = _start_node(bundle, env, tmp_path / "fresh_node.log")
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
+        monkeypatch.setenv(key, env[key])
+    probe = _Probe()
+    try:
+        replay = subprocess.Popen([sys.executable, "-m", "causeway_ros.bag_cli", "replay", str(bag), "--topics", *INPUTS,
+                                   "--wait-for-subscribers", "120", "--discovery-wait", "1.0"],
+                                  env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        probe.spin_while(replay, timeout=240)
+        out = replay.communicate(timeout=30)[0]
+    finally:
+        probe.close()
+        _stop(node)
+    assert replay.returncode == 0 and "replayed" in out, out
+    fresh = _moves(probe.arm)
+    log = (tmp_path / "fresh_node.log").read_text()
+    assert len(fresh) >= len(recorded) - 3, (log, len(fresh), len(recorded))
+    rec_ticks, new_ticks = _tick_numbers([t for t, _ in recorded]), _tick_numbers([t for t, _ in fresh])
+    by_tick = {k: q for k, (_, q) in zip(rec_ticks, recorded)}
+    compared, same_tick, missed = 0, 0, []
+    for k, (_, q) in zip(new_ticks, fresh):
+        if k > rec_ticks[-1]:
+            break  # after the recorded stream (the replay's inputs went stale: the node held)
+        errors = {d: float(np.abs(by_tick[k + d] - q).max()) for d in (-1, 0, 1) if k + d in by_tick}
+        compared += 1
+        same_tick += errors.get(0, np.inf) <= SAME_RAD
+        if min(errors.values(), default=np.inf) > SAME_RAD:
+            missed.append((k, errors))
+    assert compared >= len(recorded) - 3, (compared, len(recorded))
+    assert len(missed) <= -(-compared // N_ACTIONS), (missed, log)
+    print(f"fresh node: {compared} commands compared, {same_tick} equal to the recorded command of the "
+          f"same tick, {compared - same_tick - len(missed)} of a neighbouring tick, {len(missed)} not recorded")
