@@ -121,7 +121,9 @@ def run_escape(spec: TrialSpec, ctx) -> dict[str, Any]:
     from causeway_core.state import executable_set
 
     t = int(spec.timing)
-    controller, driver = _run_source(spec, ctx, t)
+    # seeded by (policy, A, k, r) only, as the gate: every probed instruction of one (A, k, r) and
+    # step t starts from the same state of one trajectory of A
+    controller, driver = _run_source(spec, ctx, t, seed=gate_source_seed(spec))
     world = ctx.world
     wobs = world.observe(render=False)
     ro = robot_observation(wobs)

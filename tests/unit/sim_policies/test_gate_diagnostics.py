@@ -131,3 +131,14 @@ def test_gate_trials_on_one_trajectory_with_fixed_noise(dev_contexts, tmp_path):
                                            (spec("plate", 0), r_start)])]
     paths = dg.write_gate_curve(dg.gate_curve(records, "flow"), tmp_path / "gate_flow")
     assert [p.suffix for p in paths] == [".json", ".csv", ".png"] and all(p.stat().st_size > 200 for p in paths)
+
+
+def test_escape_probes_of_one_state_share_the_trajectory(dev_contexts):
+    """Escape map (Sec. III-C): every instruction probed at (A, k, r, t) starts from the same state."""
+    from causeway_core.eval.trials import TrialSpec
+
+    flow = dev_contexts["flow"]
+    spec = lambda ell: TrialSpec("escape", "flow", "bare", "button", ell, "10", 0, 0)  # noqa: E731
+    r_plate, r_corn = dg.run_escape(spec("plate"), flow), dg.run_escape(spec("corn"), flow)
+    assert r_plate["hand_object_m"] == r_corn["hand_object_m"] > 0
+    assert r_plate["executable_set"] == r_corn["executable_set"]
