@@ -228,3 +228,16 @@ def test_local_and_ray_backends_give_identical_numbers(dev_bundle):
         assert "error" not in out["local"][tid], out["local"][tid]
         assert out["local"][tid]["torch_threads"] == 1  # one thread per worker process
         assert json.dumps(out["local"][tid], sort_keys=True) == json.dumps(out["ray"][tid], sort_keys=True)
+
+
+def test_gate_command_writes_the_curve_and_the_site(dev_bundle, tmp_path):
+    from causeway_core.eval.cli import main as eval_main
+
+    results, site = tmp_path / "gate.jsonl", tmp_path / "site.yaml"
+    args = ["gate", "--bundle", str(dev_bundle), "--label", "dev", "--results", str(results),
+            "--pairs", "plate:button", "--site-out", str(site), *TINY]
+    assert eval_main(args) == 0
+    curve = json.loads((tmp_path / "gate_curve.json").read_text())
+    assert curve["policy"] == "dev" and curve["n_trials"] == 7 and curve["bins"]
+    assert (tmp_path / "gate_curve.png").stat().st_size > 200 and (tmp_path / "gate_curve.csv").is_file()
+    assert "adapter_options" in site.read_text()

@@ -232,8 +232,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[eval] finished {counter['n']} trials in {wall:.1f} s ({rate:.0f} trials/h), "
           f"{counter['errors']} errors -> {results.path}", flush=True)
     if args.command == "gate":
-        from causeway_core.eval.diagnostics import choose_write_site
+        from causeway_core.eval.diagnostics import choose_write_site, gate_curve, write_gate_curve
 
+        curve_prefix = Path(results.path).with_suffix("").with_name(Path(results.path).stem + "_curve")
+        for path in write_gate_curve(gate_curve(results.latest(), args.label), curve_prefix):
+            print(f"[eval] gate curve -> {path}", flush=True)
         choice = choose_write_site(results.latest(), args.label)
         print(json.dumps(choice, indent=2))
         if args.site_out:
