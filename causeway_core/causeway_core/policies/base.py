@@ -150,3 +150,27 @@ def require_tensor(obs: Mapping[str, Any], key: str, shape_tail: tuple[int, ...]
     return value
 
 
+
+
+LANGUAGE_TOKENS_KEY = "observation.language.tokens"
+LANGUAGE_MASK_KEY = "observation.language.attention_mask"
+
+
+def pretokenised_language(obs: Mapping[str, Any], batch_size: int, max_tokens: int,
+                          device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """(tokens, mask) of an observation that carries LeRobot's pre-tokenised instruction
+    (``observation.language.tokens`` / ``.attention_mask``), checked against the batch and the
+    tokenizer limit; None when it carries none (the adapter tokenises the instruction itself)."""
+    if LANGUAGE_TOKENS_KEY not in obs:
+        return None
+    tokens = torch.as_tensor(obs[LANGUAGE_TOKENS_KEY])
+    if tokens.dim() == 1:
+        tokens = tokens.unsqueeze(0)
+    mask = torch.as_tensor(obs.get(LANGUAGE_MASK_KEY, torch.ones_like(tokens, dtype=torch.bool)))
+    if mask.dim() == 1:
+        mask = mask.unsqueeze(0)
+    if tokens.shape != mask.shape or tokens.shape[0] != batch_size:
+        raise ValueError(f"language tokens {tuple(tokens.shape)} / mask {tuple(mask.shape)} do not match batch {batch_size}")
+    if tokens.shape[1] > max_tokens:
+        raise ValueError(f"instruction is {tokens.shape[1]} tokens, longer than the tokenizer limit {max_tokens}")
+    return tokens.to(device=device, dtype=torch.long), mask.to(device=device, dtype=torch.bool)

@@ -22,17 +22,19 @@ from typing import Any, Callable, Mapping, Sequence
 import torch
 
 from causeway_core.policies.base import (
+    LANGUAGE_MASK_KEY,
+    LANGUAGE_TOKENS_KEY,
     ActionUnnormalizer,
     DecodeContext,
     FrozenPolicy,
     IdentityUnnormalizer,
     LeRobotUnnormalizer,
+    pretokenised_language,
     require_tensor,
 )
 from causeway_core.write.site import WriteSite
 
-TOKENS_KEY = "observation.language.tokens"
-MASK_KEY = "observation.language.attention_mask"
+TOKENS_KEY, MASK_KEY = LANGUAGE_TOKENS_KEY, LANGUAGE_MASK_KEY
 PAPER_LAYER = 15
 EXPERT_LAYERS = "model.paligemma_with_expert.gemma_expert.model.layers"
 
@@ -116,18 +118,9 @@ class PI05FrozenPolicy(FrozenPolicy):
     # --- input -----------------------------------------------------------------------------------
     def _tokens(self, obs: Mapping[str, Any], instruction: str | None, batch_size: int, state) -> tuple:
         device = self.device
-        if TOKENS_KEY in obs:
-            tokens = torch.as_tensor(obs[TOKENS_KEY])
-            if tokens.dim() == 1:
-                tokens = tokens.unsqueeze(0)
-            mask = torch.as_tensor(obs.get(MASK_KEY, torch.ones_like(tokens, dtype=torch.bool)))
-            if mask.dim() == 1:
-                mask = mask.unsqueeze(0)
-            if tokens.shape != mask.shape or tokens.shape[0] != batch_size:
-                raise ValueError(f"language tokens {tuple(tokens.shape)} / mask {tuple(mask.shape)} do not match batch {batch_size}")
-            if tokens.shape[1] > self.max_tokens:
-                raise ValueError(f"instruction is {tokens.shape[1]} tokens, longer than the tokenizer limit {self.max_tokens}")
-            return tokens.to(device=device, dtype=torch.long), mask.to(device=device, dtype=torch.bool)
+        given = pretokenised_language(obs, batch_size, self.max_tokens, device)
+        if given is not None:
+            return given
         if self.tokenizer is None:
             raise ValueError(f"observation has no {TOKENS_KEY!r} and the adapter has no tokenizer")
         if not instruction or not instruction.strip():

@@ -38,16 +38,18 @@ from typing import Any, Callable, Mapping, Sequence
 import torch
 
 from causeway_core.policies.base import (
+    LANGUAGE_MASK_KEY,
+    LANGUAGE_TOKENS_KEY,
     ActionUnnormalizer,
     DecodeContext,
     FrozenPolicy,
     IdentityUnnormalizer,
+    pretokenised_language,
     require_tensor,
 )
 from causeway_core.write.site import WriteSite
 
-TOKENS_KEY = "observation.language.tokens"
-MASK_KEY = "observation.language.attention_mask"
+TOKENS_KEY, MASK_KEY = LANGUAGE_TOKENS_KEY, LANGUAGE_MASK_KEY
 STATE_KEY = "observation.state"
 EXPERT_LAYERS = "model.vlm_with_expert.lm_expert.layers"
 
@@ -127,21 +129,13 @@ class SmolVLAFrozenPolicy(FrozenPolicy):
     # --- input -----------------------------------------------------------------------------------
     def _tokens(self, obs: Mapping[str, Any], instruction: str | None, batch_size: int) -> tuple:
         device = self.device
-        if TOKENS_KEY in obs:
-            tokens = torch.as_tensor(obs[TOKENS_KEY])
-            if tokens.dim() == 1:
-                tokens = tokens.unsqueeze(0)
-            mask = torch.as_tensor(obs.get(MASK_KEY, torch.ones_like(tokens, dtype=torch.bool)))
-            if mask.dim() == 1:
-                mask = mask.unsqueeze(0)
-            if tokens.shape != mask.shape or tokens.shape[0] != batch_size:
-                raise ValueError(f"language tokens {tuple(tokens.shape)} / mask {tuple(mask.shape)} do not match batch {batch_size}")
-            if tokens.shape[1] > self.max_tokens:
-                raise ValueError(f"instruction is {tokens.shape[1]} tokens, longer than the tokenizer limit {self.max_tokens}")
+        given = pretokenised_language(obs, batch_size, self.max_tokens, device)
+        if given is not None:
+            tokens = given[0]
             vocab = self.model.vlm_with_expert.get_vlm_model().text_model.get_input_embeddings().num_embeddings
             if tokens.numel() and (int(tokens.min()) < 0 or int(tokens.max()) >= vocab):
                 raise ValueError(f"language token ids must lie in [0, {vocab}); got [{int(tokens.min())}, {int(tokens.max())}]")
-            return tokens.to(device=device, dtype=torch.long), mask.to(device=device, dtype=torch.bool)
+            return given
         if instruction is None or not instruction.strip():
             raise ValueError(f"instruction is empty and the observation has no {TOKENS_KEY!r}")
         text = instruction if instruction.endswith("\n") else f"{instruction}\n"  # NewLineTaskProcessorStep
