@@ -87,8 +87,9 @@ def main_replay(argv: list[str] | None = None) -> int:
     offline.add_argument("--json", action="store_true", help="print the divergence report as JSON")
     offline.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_RAD, metavar="RAD",
                          help=f"a command diverges when a joint differs by more than RAD (default "
-                              f"{DEFAULT_TOLERANCE_RAD}: the same checkpoint re-decodes to 0, another checkpoint or "
-                              f"gain profile diverges by ~1e-2); exit 1 when more than {100 * ALLOWED_SHARE:g}%% diverge")
+                              f"{DEFAULT_TOLERANCE_RAD}: the same checkpoint and code re-decode to < 1e-3, another "
+                              f"checkpoint, gain profile or noise seed moves most commands by more); exit 1 when "
+                              f"more than {100 * ALLOWED_SHARE:g}%% diverge")
     offline.add_argument("--gripper-tolerance", type=float, default=DEFAULT_GRIPPER_TOLERANCE,
                          help=f"the same for the gripper closure, 0 open .. 1 closed (default {DEFAULT_GRIPPER_TOLERANCE})")
     offline.add_argument("--device", default="cpu", help="torch device for the policy")

@@ -17,6 +17,7 @@ def instruct(argv: list[str]) -> int:
     args = parser.parse_args(argv)
 
     import rclpy
+    from rclpy.duration import Duration
     from std_msgs.msg import String
 
     from causeway_msgs.msg import Status
@@ -37,9 +38,15 @@ def instruct(argv: list[str]) -> int:
         if pub.get_subscription_count() == 0:
             print(f"causeway instruct: no policy node subscribes to {INSTRUCTION_TOPIC} (is it running, same ROS_DOMAIN_ID?)")
             return 1
+        # Let the other subscribers (the recorder) match too: a message they miss is missing from
+        # the run's bag, and `causeway replay` of it.
+        settle = min(deadline, time.monotonic() + 0.5)
+        while time.monotonic() < settle:
+            rclpy.spin_once(node, timeout_sec=0.05)
         pub.publish(String(data=args.text))
         while not echoes and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
+        pub.wait_for_all_acked(Duration(seconds=2))  # reliable delivery to all before exiting
         if not echoes:
             print(f"causeway instruct: published, but no status echo within {args.timeout:.0f} s")
             return 1

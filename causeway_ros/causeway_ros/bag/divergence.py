@@ -10,10 +10,12 @@ A command *diverges* when its joint error exceeds ``tolerance_rad`` or only one 
 the check fails when more than ``ALLOWED_SHARE`` of the commands diverge, or more than that share
 of the matched ones differ in gripper closure by more than ``gripper_tolerance``. A share, not
 "none": on a moving robot under CPU load the node now and then computes a command from a joint
-state several samples old (its executor serves the timer before queued /joint_states), which the
-bag cannot attribute (measured: 2 of 156 commands of a sim run on a loaded 2-core machine),
-while a change of checkpoint, gains or decoding noise moves essentially every command. A change
-confined to fewer commands than the share still shows in ``diverging`` and the maximum.
+state several samples old, or decodes from inputs older than the ones it stamped (its executor
+and inference thread starve each other), which the bag cannot attribute: measured 0 to 14 of
+~400 commands (≤ 3.4 %) of sim runs on a loaded 2-core machine, the most with decodes of up to
+1.3 s. A change of checkpoint, gains, noise seed or method moved 231 to 404 of them by more than
+1 mrad (docs/results/replay_divergence.md). A change confined to fewer commands than the share
+still shows in ``diverging`` and the maximum.
 """
 
 from __future__ import annotations
@@ -24,13 +26,12 @@ from typing import Any
 
 import numpy as np
 
-# Defaults of --tolerance / --gripper-tolerance. The same checkpoint and code re-decode recorded
-# commands exactly (0 rad; round-off between processes would be ~1e-12) but for the starved ticks
-# above; another checkpoint, gain profile or noise seed diverged by ~1e-2 rad at the median
-# (docs/results/replay_divergence.md). 1 mrad is ~0.4 mm at the TCP of a 0.4 m arm.
+# Defaults of --tolerance / --gripper-tolerance. The same checkpoint and code re-decoded recorded
+# commands to 0 rad at the median and ≤ 0.72 mrad at the maximum (a trained flow head, write
+# engaged), but for the starved ticks above; 1 mrad is ~0.4 mm at the TCP of a 0.4 m arm.
 DEFAULT_TOLERANCE_RAD = 1e-3
 DEFAULT_GRIPPER_TOLERANCE = 1e-3
-ALLOWED_SHARE = 0.02
+ALLOWED_SHARE = 0.05
 
 
 def error_stats(values: list[float]) -> dict[str, float] | None:

@@ -10,20 +10,22 @@ time; sim time under ``use_sim_time``). :class:`_OfflineNode` does what ``Policy
 * **Ticks** (``_control_tick``): at the log time of every recorded arm message (a motion command
   or a hold), and on a ``1/control_rate_hz`` grid phase-locked to them where the node sent
   nothing (those ticks still step the schedule: N_γ, N_d count ticks).
-* **Chunks** (``_inference_loop``): with /causeway/status recorded, each new ``chunk_index`` is a
-  chunk swapped in at that status' log time and decoded from the observation the node stamped
-  (``observation_to_command`` after its first command), else from the inputs at (swap −
-  ``decode_latency``). Without status a chunk is decoded, taking no time, whenever the node asks.
+* **Chunks** (``_inference_loop``): decoded right after the tick that asks for one (the node's
+  inference thread wakes then, so with that tick's schedule step), from the observation the node
+  stamped (``observation_to_command`` in /causeway/status, after the chunk's first command);
+  swapped in at the first status with its ``chunk_index``, skipping the actions whose time
+  passed. Without status, swapped in at once (modelled timing).
 * **Noise**: chunk n after an instruction is decoded with ``chunk_seed(noise_seed, n)``, as the
   node does (policy_node.py), so the same checkpoint and code re-decode the same chunk.
-* **Instructions**: at the node's echo of /causeway/instruction in its status; one seen only in
-  the status (the node's ``initial_instruction``) from its first status.
+* **Instructions**: at the node's echo of /causeway/instruction in its status; one only the
+  status shows (``initial_instruction``, or a message the recorder missed) from that status.
 
-Two things the node did are timing the bag does not pin down to the tick, and are taken as
-whichever reproduces the recorded command (the policy's outputs never are): which of the newest
-two joint states a tick read (the command is logged after the tick read its inputs, and under
-use_sim_time on the same /clock step), and, within ``SKIP_AMBIGUITY_S`` of a boundary, how many
-actions of a new chunk the node skipped as decoded too late. The report counts both.
+What the bag does not pin down is timing, never policy output, and is taken as whichever
+candidate reproduces the recorded commands: which of the newest two joint states a tick read
+(the command is logged after the tick read its inputs); under use_sim_time, where everything on
+one /clock step shares a log time, whether a camera frame of the decode's step had arrived, and
+whether a swap on a tick's step came before it; and a skip within ``SKIP_AMBIGUITY_S`` of a
+boundary. The report counts these (``skips_settled_by_commands``, ``ticks_by_joint_state_read``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
 (``causeway_run``), overridden by the caller. :mod:`.divergence` compares and decides.
@@ -42,6 +44,7 @@ import numpy as np
 
 from .divergence import DEFAULT_GRIPPER_TOLERANCE, DEFAULT_TOLERANCE_RAD, DivergenceReport, TickComparison
 from .reader import bag_topics, iter_messages, read_run_metadata, resolve_files
+from .timeline import Swap, chunk_swaps, instructions_taken, nearest, tick_times
 
 JOINT_TOPIC = "/joint_states"
 ARM_TOPIC = "/xarm6_traj_controller/joint_trajectory"
@@ -212,12 +215,14 @@ class _OfflineNode:
         self.stale_image_s = float(params["stale_images_ms"]) / 1000.0
         self.cameras = tuple(params["cameras"])
         self.noise_seed = int(params["noise_seed"])
+        self.initial_instruction = str(params.get("initial_instruction") or "")
         self.image_t = {cam: rec.image_t(cam) for cam in self.cameras}
         kin = controller.kinematics
         self.safety = SafetyEnvelope(SafetyConfig.load(), kin.lower, kin.upper, kin.fk, RejectionLog())
         self.cursor: _Cursor | None = None
         self.holding: str | None = None
-        self.requested = False
+        self.requested = False  # a chunk was asked for and is not decoded yet
+        self.pending = False  # PolicyNode._plan_pending: asked for or decoding, until swapped in
         self.chunk_number = 0  # n of chunk_seed(noise_seed, n)
         self.chunks = 0
         self.plan_errors: list[str] = []
@@ -229,14 +234,16 @@ class _OfflineNode:
         i = (bisect.bisect_right(times, t) if inclusive else bisect.bisect_left(times, t)) - 1
         return i if i >= 0 else None
 
-    def snapshot(self, t: float, images: bool, joint_near: float | None = None, joint: int | None = None):
+    def snapshot(self, t: float, images: bool, joint_near: float | None = None, joint: int | None = None,
+                 frames_at_t: bool = False):
         """PolicyNode._snapshot at t: (RobotObservation, None) or (None, hold cause).
 
         The newest inputs logged before t; one logged at exactly t counts as not yet received
         (under use_sim_time log times are /clock steps and the node's timer fires on the step,
         before that step's messages are handled; wall-clock bags have no ties). joint_near: the
         node's own stamp of this observation, so the joint state logged nearest to it and the
-        other inputs as of then; joint: this joint state."""
+        other inputs as of then; joint: this joint state; frames_at_t: camera frames logged at
+        exactly t (the latest snapshot time) count as received."""
         from causeway_core.observation import RobotObservation
 
         rec = self.rec
@@ -253,7 +260,7 @@ class _OfflineNode:
             return None, "stale_joint_states"
         frames = {}
         for cam in self.cameras:
-            k = self._before(self.image_t[cam], t)
+            k = self._before(self.image_t[cam], t, inclusive=frames_at_t)
             if k is None or t - self.image_t[cam][k] > self.stale_image_s:
                 return None, "stale_images"
             if images:
@@ -275,6 +282,11 @@ class _OfflineNode:
             return  # rejected by the node too; the previous instruction stays
         self.cursor = None
         self.chunk_number = 0
+        self.requested = self.pending = False  # a decode for the old instruction is dropped
+
+    def _request(self) -> None:  # PolicyNode._request_plan
+        if not self.pending:
+            self.pending = self.requested = True
 
     def _command_error(self, q_base, action, recorded_q: np.ndarray) -> float:
         q = self.ctl.kinematics.apply_ee_delta(q_base, action[:3], action[3:6]).q
@@ -309,13 +321,13 @@ class _OfflineNode:
             return None
         cursor = self.cursor
         if cursor is None or cursor.index >= len(cursor.chunk):
-            self.requested = True
+            self._request()
             return self._hold("bad_chunk") if cursor is not None else None
         action = cursor.chunk[cursor.index]
         cursor.index += 1
         cursor.executed += 1
         if cursor.executed >= self.n_action_steps:
-            self.requested = True
+            self._request()
         try:
             q_target, closure, _ = self.ctl.joint_target(obs.joint_positions, action)
         except ValueError:
@@ -326,100 +338,86 @@ class _OfflineNode:
         self.holding = None
         return ("cmd", np.asarray(verdict.command, dtype=float), float(closure))
 
-    def plan(self, t: float, joint_near: float | None = None):
-        """PolicyNode._inference_loop's decode at t (None: the node would have had no chunk)."""
+    def plans(self, t: float, joint_near: float | None = None) -> list:
+        """PolicyNode._inference_loop's decode at t ([]: the node would have had no chunk). Two
+        candidates when a camera frame is logged on the snapshot's own /clock step (sim time):
+        the bag cannot say whether it had reached the node; :meth:`settle_swap` picks one."""
         from causeway_core.controller import PlanError, chunk_seed
 
         self.requested = False
         if self.ctl.instruction is None:
-            return None
-        obs, cause = self.snapshot(t, images=True, joint_near=joint_near)
-        if obs is None:
-            self.plan_errors.append(f"t={t:.3f} s: inputs stale ({cause})")
-            return None
-        try:
-            return self.ctl.plan(obs, seed=chunk_seed(self.noise_seed, self.chunk_number))
-        except (PlanError, ValueError, FloatingPointError, RuntimeError) as exc:
-            self.plan_errors.append(f"t={t:.3f} s: {exc}")
-            return None
+            self.pending = False
+            return []
+        t_obs = t if joint_near is None else max(t, joint_near)
+        tie = any(self._before(ts, t_obs) != self._before(ts, t_obs, inclusive=True) for ts in self.image_t.values())
+        out = []
+        for frames_at_t in (False, True) if tie else (False,):
+            obs, cause = self.snapshot(t, images=True, joint_near=joint_near, frames_at_t=frames_at_t)
+            if obs is None:
+                self.plan_errors.append(f"t={t:.3f} s: inputs stale ({cause})")
+                self.pending = False
+                return []
+            try:
+                out.append(self.ctl.plan(obs, seed=chunk_seed(self.noise_seed, self.chunk_number)))
+            except (PlanError, ValueError, FloatingPointError, RuntimeError) as exc:
+                self.plan_errors.append(f"t={t:.3f} s: {exc}")
+                self.requested = True  # the node holds and tries again
+                return []
+        return out
 
-    def swap(self, plan, t: float, obs_stamp: float | None = None, next_command=None) -> None:
-        """Swap ``plan`` in at t, skipping ⌊(t − stamp) / dt⌋ actions as PolicyNode does (stamp:
-        the node's, when the bag has it, else the joint state's log time). Within
-        SKIP_AMBIGUITY_S of a boundary either neighbouring skip is possible; the one whose first
-        action reproduces ``next_command`` = (time, q) of the next recorded tick is taken."""
+    def skips(self, plan, t: float, obs_stamp: float | None) -> list[int]:
+        """Actions of ``plan`` PolicyNode skips when swapping it in at t: ⌊(t − stamp) / dt⌋, stamp
+        = the node's (when the bag has it) or the joint state's log time. Within SKIP_AMBIGUITY_S
+        of a boundary the neighbouring count too (first = the clock's verdict)."""
         age = max(0.0, t - (plan.obs_stamp if obs_stamp is None else obs_stamp)) / self.dt
-        skips = {int(age)}
+        out = [int(age)]
         if age - int(age) < SKIP_AMBIGUITY_S / self.dt and int(age) > 0:
-            skips.add(int(age) - 1)
+            out.append(int(age) - 1)
         if int(age) + 1 - age < SKIP_AMBIGUITY_S / self.dt:
-            skips.add(int(age) + 1)
-        skips = sorted({min(k, len(plan.chunk) - 1) for k in skips})
-        skip = min(int(age), len(plan.chunk) - 1)
-        if len(skips) > 1 and next_command is not None and next_command[1] is not None:
-            obs, _ = self.snapshot(next_command[0], images=False)
-            if obs is not None:
-                skip = min(skips, key=lambda k: self._command_error(obs.joint_positions, plan.chunk[k],
-                                                                     next_command[1]))
-                self.skips_settled += 1
+            out.append(int(age) + 1)
+        return list(dict.fromkeys(min(k, len(plan.chunk) - 1) for k in out))
+
+    def command_error(self, t: float, action, recorded_q) -> float:
+        """How well executing ``action`` at the tick t reproduces ``recorded_q`` (inf: no command)."""
+        if not isinstance(recorded_q, np.ndarray):
+            return math.inf
+        last = self._before(self.rec.joint_t, t, inclusive=True)
+        if last is None:
+            return math.inf
+        return min(self._command_error(self.rec.joint_q[i], action, recorded_q)
+                   for i in range(last, last - TICK_JOINT_CANDIDATES, -1) if i >= 0)
+
+    def settle_swap(self, plans: list, swap, t: float, this_q, next_tick) -> tuple[Any, bool, int]:
+        """(plan, swapped in before the tick at t?, skip) for a chunk swapped in at t. The clock
+        decides unless the bag cannot: two candidate decodes (:meth:`plans`), a swap logged on
+        the /clock step of a recorded tick (either came first), a skip near a boundary; then the
+        recorded commands of this tick (``this_q``) and the next (``next_tick`` = (time, q))
+        decide. Counted in ``skips_settled``."""
+        tied = isinstance(this_q, np.ndarray)
+        options = [(plan, first, k) for plan in plans for first in ((False, True) if tied else (False,))
+                   for k in self.skips(plan, t, swap.obs_stamp)]
+        if len(options) == 1 or next_tick is None:
+            return options[0]
+        cursor = self.cursor
+        old = cursor.chunk[cursor.index] if cursor is not None and cursor.index < len(cursor.chunk) else None
+
+        def error(option) -> float:
+            plan, first, k = option
+            if first:  # this tick runs new[k], the next one new[k+1]
+                nxt = plan.chunk[min(k + 1, len(plan.chunk) - 1)]
+                return max(self.command_error(t, plan.chunk[k], this_q), self.command_error(next_tick[0], nxt, next_tick[1]))
+            e_this = (self.command_error(t, old, this_q) if old is not None else math.inf) if tied else 0.0
+            return max(e_this, self.command_error(next_tick[0], plan.chunk[k], next_tick[1]))
+
+        self.skips_settled += 1
+        return min(options, key=error)
+
+    def swap(self, plan, t: float, skip: int) -> None:
+        """PolicyNode swaps ``plan`` in at t, its first ``skip`` actions skipped."""
         self.cursor = _Cursor(plan.chunk, skip, 0)
         self.chunks += 1
         self.chunk_number += 1
-
-
-# ---------------------------------------------------------------------------------- timing from the bag
-
-def _tick_times(arm_times: list[float], t_first: float, t_last: float, dt: float) -> list[tuple[float, bool]]:
-    """(time, recorded) of every control tick: the recorded arm message times, and a grid of
-    period dt phase-locked to them (circular mean of their phases) where the node sent nothing."""
-    r = np.asarray(arm_times, dtype=float)
-    angle = 2 * np.pi * ((r - r[0]) % dt) / dt
-    phase = r[0] + (np.angle(np.exp(1j * angle).mean()) % (2 * np.pi)) / (2 * np.pi) * dt
-    taken = set(np.round((r - phase) / dt).astype(int).tolist())
-    k0, k1 = int(math.ceil((t_first - phase) / dt)), int(math.floor((t_last - phase) / dt))
-    return sorted([(float(t), True) for t in r] + [(phase + k * dt, False) for k in range(k0, k1 + 1) if k not in taken])
-
-
-@dataclass
-class _Swap:
-    """A chunk the node swapped in: ``t`` the first status with its chunk_index; ``start`` when its
-    decode began (t − decode_latency); ``obs_stamp`` the node's stamp of its observation (first
-    command − observation_to_command), None when no status reported it; ``status`` its status."""
-
-    t: float
-    start: float
-    obs_stamp: float | None
-    status: Any
-
-
-def _chunk_swaps(status: list[tuple[float, Any]], arm_times: list[float], gripper_times: list[float]) -> list[_Swap]:
-    """The chunks of the recorded status. The node reads its cursor before its chunk count, so a
-    periodic status racing a swap can carry the new index with the old chunk's latency: latency
-    and mode come from the last status of each index, which never races."""
-    by_index: dict[int, list[tuple[float, Any]]] = {}
-    first_index = int(status[0][1].chunk_index) if status else 0
-    for t, msg in status:
-        if int(msg.chunk_index) > first_index:
-            by_index.setdefault(int(msg.chunk_index), []).append((t, msg))
-    swaps = []
-    for index in sorted(by_index):
-        items = by_index[index]
-        t_swap, latency = items[0][0], max(0.0, float(items[-1][1].decode_latency))
-        own = next(m for _, m in items if abs(float(m.decode_latency) - latency) < 1e-9)
-        # The node takes observation_to_command right after the first command's gripper message.
-        k = bisect.bisect_right(arm_times, t_swap)
-        g = bisect.bisect_left(gripper_times, arm_times[k]) if k < len(arm_times) else len(gripper_times)
-        first = gripper_times[g] if g < len(gripper_times) else None
-        o2c = [float(m.observation_to_command) for t, m in items
-               if first is not None and t > first and m.observation_to_command > 0]
-        swaps.append(_Swap(t_swap, t_swap - latency, first - o2c[0] if o2c else None, own))
-    return swaps
-
-
-def _echo_time(status: list[tuple[float, Any]], t: float, text: str) -> float:
-    """Log time of the node's first status showing instruction ``text`` at or after t (else t)."""
-    i = bisect.bisect_left([s for s, _ in status], t)
-    return next((s for s, m in status[i:] if m.instruction == text[:256]), t)
+        self.pending = self.requested = False
 
 
 # ---------------------------------------------------------------------------------- entry point
@@ -476,69 +474,90 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
 
 
 def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str, Any]]:
-    """Drive ``node`` through the bag's events in time order; compare every tick."""
+    """Drive ``node`` through the bag's events in time order (module docstring); compare every tick."""
     motion_times = [t for t, q in rec.arm if q is not None]
-    swaps = _chunk_swaps(rec.status, motion_times, [t for t, _ in rec.gripper])
+    swaps = chunk_swaps(rec.status, motion_times, [t for t, _ in rec.gripper])
     # Ticks from the node's first trace: its first message, or the first instruction it got.
     t_node = min([rec.arm[0][0]] + [t for t, _ in rec.status[:1]] + [t for t, _ in rec.instructions[:1]])
 
-    instructions = [(_echo_time(rec.status, t, text), text) for t, text in rec.instructions]
-    first_status = next(((t, m) for t, m in rec.status if m.instruction), None)
-    initial, decoded_before = None, 0
-    if first_status and (not instructions or instructions[0][0] > first_status[0]):
-        # initial_instruction: chunks decoded before the bag began count towards n of chunk_seed
-        initial, decoded_before = first_status[1].instruction, int(rec.status[0][1].chunk_index)
-        instructions.insert(0, (first_status[0], initial))
+    instructions, from_status = instructions_taken(rec.status, rec.instructions)
+    if not instructions and node.initial_instruction:  # neither status nor message: the run parameter
+        instructions = [(t_node, node.initial_instruction)]
+    # The bag began after the node took its instruction (its initial_instruction): the chunks it
+    # decoded before count towards n of chunk_seed.
+    first = rec.status[0] if rec.status else None
+    decoded_before = (int(first[1].chunk_index) if first and instructions and instructions[0][0] == first[0]
+                      and instructions[0][0] in from_status else 0)
 
     # Equal log times happen under use_sim_time; the node's timer fires as the clock reaches a
-    # tick, before anything else logged then: tick, instruction, decode start, swap.
+    # tick, usually before anything else logged then: tick, instruction, swap (a swap on a
+    # recorded tick's step is settled by the recorded command, below).
     events: list[tuple[float, int, str, Any]] = [(t, 1, "instruction", text) for t, text in instructions]
-    for swap in swaps:
-        t_instr = max((t for t, _ in instructions if t <= swap.t), default=t_node)
-        events.append((min(max(swap.start, t_instr), swap.t), 2, "plan", swap))
-        events.append((swap.t, 3, "swap", swap))
-    events += [(t, 0, "tick", recorded) for t, recorded in _tick_times([t for t, _ in rec.arm], t_node, rec.t_last, node.dt)]
+    events += [(swap.t, 2, "swap", swap) for swap in swaps]
+    events += [(t, 0, "tick", recorded) for t, recorded in tick_times([t for t, _ in rec.arm], t_node, rec.t_last, node.dt)]
     events.sort(key=lambda e: (e[0], e[1]))
 
     recorded_at = dict(rec.arm)
-    arm_times = [t for t, _ in rec.arm]
+    ticks = [(t, recorded) for t, _o, kind, recorded in events if kind == "tick"]
+    tick_t = [t for t, _ in ticks]
     grip_t = [t for t, _ in rec.gripper]
+    swap_t = [swap.t for swap in swaps]
     comparison = TickComparison()
     agreement = {"swaps": swaps, "compared": 0, "mode_compared": 0, "mode": 0, "phase": 0}
-    pending = None
+    ready: list = []  # the decoded chunk (candidates) awaiting its swap
+    settled: dict[int, tuple[Any, bool, int]] = {}  # swap index -> (plan, before its tick, skip)
+
+    def next_recorded_tick(t: float):
+        i = bisect.bisect_right(tick_t, t)
+        while i < len(ticks) and not ticks[i][1]:
+            i += 1
+        return (ticks[i][0], recorded_at[ticks[i][0]]) if i < len(ticks) else None
+
+    def do_swap(plan, index: int, t: float, skip: int) -> None:
+        swap = swaps[index]
+        node.swap(plan, t, skip)
+        phase = node.ctl.phase()
+        agreement["compared"] += 1
+        agreement["phase"] += swap.status.phase == (phase.name if phase is not None else "BARE")
+        if swap.status.mode != "hold":  # "hold" says the arm holds, not how the chunk was decoded
+            agreement["mode_compared"] += 1
+            agreement["mode"] += swap.status.mode == plan.mode
+
     for t, _order, kind, payload in events:
         if kind == "instruction":
             node.instruct(payload)
-            if payload == initial and t == instructions[0][0]:
+            if t == instructions[0][0] and payload == instructions[0][1]:
                 node.chunk_number = decoded_before
-            pending = None
-        elif kind == "plan":
-            pending = node.plan(t, joint_near=payload.obs_stamp)
+            ready = []
         elif kind == "swap":
-            plan, pending = pending, None
-            if plan is None:
-                continue
-            i = bisect.bisect_right(arm_times, t)
-            node.swap(plan, t, payload.obs_stamp, rec.arm[i] if i < len(rec.arm) else None)
-            phase = node.ctl.phase()
-            agreement["compared"] += 1
-            agreement["phase"] += payload.status.phase == (phase.name if phase is not None else "BARE")
-            if payload.status.mode != "hold":  # "hold" says the arm holds, not how the chunk was decoded
-                agreement["mode_compared"] += 1
-                agreement["mode"] += payload.status.mode == plan.mode
+            index = bisect.bisect_left(swap_t, t)
+            while swaps[index] is not payload:
+                index += 1
+            if index in settled and settled[index][1]:
+                continue  # swapped in before its tick, below
+            candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start))
+            ready = []
+            if candidates:  # (not asked for at a tick, e.g. ~/resume: decoded as of its start)
+                plan, _first, skip = settled.get(index) or node.settle_swap(candidates, payload, t, None,
+                                                                             next_recorded_tick(t))
+                do_swap(plan, index, t, skip)
         else:
             recorded_q = recorded_at[t] if payload else "none"
-            out = node.tick(t, recorded_q if isinstance(recorded_q, np.ndarray) else None)
-            g = _nearest(grip_t, t, node.dt / 2) if isinstance(recorded_q, np.ndarray) else None
+            motion = isinstance(recorded_q, np.ndarray)
+            k = bisect.bisect_left(swap_t, t)
+            if ready and motion and k < len(swaps) and swap_t[k] == t and k not in settled:
+                settled[k] = node.settle_swap(ready, swaps[k], t, recorded_q, next_recorded_tick(t))
+                if settled[k][1]:
+                    do_swap(settled[k][0], k, t, settled[k][2])
+                    ready = []
+            out = node.tick(t, recorded_q if motion else None)
+            g = nearest(grip_t, t, node.dt / 2) if motion else None
             comparison.add(recorded_q, out, rec.gripper[g][1] if g is not None else None)
-        if not rec.status and node.requested:  # modelled timing: a chunk is ready at once
-            plan = node.plan(t)
-            if plan is not None:
-                node.swap(plan, t)
+        if node.requested:
+            if rec.status:
+                k = bisect.bisect_left(swap_t, t)
+                ready = node.plans(t, joint_near=swaps[k].stamp_for(t) if k < len(swaps) else None)
+            else:  # modelled timing: the chunk is ready at once
+                for plan in node.plans(t)[:1]:
+                    node.swap(plan, t, node.skips(plan, t, None)[0])
     return comparison, agreement
-
-
-def _nearest(times: list[float], t: float, within: float) -> int | None:
-    i = bisect.bisect_left(times, t)
-    best = min((j for j in (i - 1, i) if 0 <= j < len(times)), key=lambda j: abs(times[j] - t), default=None)
-    return best if best is not None and abs(times[best] - t) <= within else None
