@@ -174,3 +174,15 @@ def pretokenised_language(obs: Mapping[str, Any], batch_size: int, max_tokens: i
     if tokens.shape[1] > max_tokens:
         raise ValueError(f"instruction is {tokens.shape[1]} tokens, longer than the tokenizer limit {max_tokens}")
     return tokens.to(device=device, dtype=torch.long), mask.to(device=device, dtype=torch.bool)
+
+
+def camera_images(obs: Mapping[str, Any], image_features: Mapping[str, Any], device) -> dict[str, torch.Tensor]:
+    """The policy's camera images present in ``obs`` (float32 on ``device``, shapes checked against
+    the policy's image features); at least one is required."""
+    if not isinstance(obs, Mapping) or len(obs) == 0:
+        raise ValueError("observation is empty")
+    images = {key: require_tensor(obs, key, tuple(feature.shape)).to(device, torch.float32)
+              for key, feature in image_features.items() if key in obs}
+    if not images:
+        raise ValueError(f"observation has none of the camera images {sorted(image_features)}")
+    return images

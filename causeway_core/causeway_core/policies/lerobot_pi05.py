@@ -29,6 +29,7 @@ from causeway_core.policies.base import (
     FrozenPolicy,
     IdentityUnnormalizer,
     LeRobotUnnormalizer,
+    camera_images,
     pretokenised_language,
     require_tensor,
 )
@@ -144,15 +145,8 @@ class PI05FrozenPolicy(FrozenPolicy):
         return tokens.to(device), mask.to(device)
 
     def build_batch(self, obs: Mapping[str, Any], instruction: str | None) -> dict[str, Any]:
-        if not isinstance(obs, Mapping) or len(obs) == 0:
-            raise ValueError("observation is empty")
         cfg = self.policy.config
-        batch: dict[str, Any] = {}
-        for key, feature in cfg.image_features.items():
-            if key in obs:
-                batch[key] = require_tensor(obs, key, tuple(feature.shape)).to(self.device, torch.float32)
-        if not batch:
-            raise ValueError(f"observation has none of the camera images {sorted(cfg.image_features)}")
+        batch: dict[str, Any] = camera_images(obs, cfg.image_features, self.device)
         sizes = {v.shape[0] for v in batch.values()}
         if len(sizes) != 1:
             raise ValueError(f"camera images disagree on batch size: {sizes}")

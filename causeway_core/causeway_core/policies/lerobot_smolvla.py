@@ -44,6 +44,7 @@ from causeway_core.policies.base import (
     DecodeContext,
     FrozenPolicy,
     IdentityUnnormalizer,
+    camera_images,
     pretokenised_language,
     require_tensor,
 )
@@ -154,15 +155,8 @@ class SmolVLAFrozenPolicy(FrozenPolicy):
             if missing:
                 raise ValueError(f"preprocess returned a batch without {missing}")
             return batch
-        if not isinstance(obs, Mapping) or len(obs) == 0:
-            raise ValueError("observation is empty")
         cfg = self.policy.config
-        batch: dict[str, Any] = {}
-        for key, feature in cfg.image_features.items():
-            if key in obs:
-                batch[key] = require_tensor(obs, key, tuple(feature.shape)).to(self.device, torch.float32)
-        if not batch:
-            raise ValueError(f"observation has none of the camera images {sorted(cfg.image_features)}")
+        batch: dict[str, Any] = camera_images(obs, cfg.image_features, self.device)
         state_feature = cfg.input_features.get(STATE_KEY)
         # a copy: SmolVLA's ALOHA state adaptation edits the state tensor in place
         batch[STATE_KEY] = require_tensor(obs, STATE_KEY, tuple(state_feature.shape) if state_feature else None).to(
