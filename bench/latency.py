@@ -92,11 +92,12 @@ def build_act(device: str):
     return adapter, obs, (lambda: policy.predict_action_chunk(obs)), "act/tiny (K=1)"
 
 
-def time_loop(fn: Callable[[], object], device: torch.device, n: int, warmup: int) -> tuple[list[float], int]:
+def time_loop(fn: Callable[[], object], device: torch.device, n: int, warmup: int,
+              reset_peak: bool = True) -> tuple[list[float], int]:
     for _ in range(warmup):
         fn()
     _sync(device)
-    if device.type == "cuda":
+    if device.type == "cuda" and reset_peak:
         torch.cuda.reset_peak_memory_stats(device)
     times = []
     for _ in range(n):
@@ -109,6 +110,54 @@ def time_loop(fn: Callable[[], object], device: torch.device, n: int, warmup: in
     return times, peak
 
 
+def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
+    """Both sides captured as one CUDA graph each (causeway_core.write.cuda_graph): bare = prefix +
+    K-step decode; Causeway = prefix + graph-kept decode + batched VJPs + δ_t + final decode. Per
+    chunk, outside the graph on both sides: fresh noise, replay, and the output checks (bare:
+    finite chunk; Causeway: check_written reads the gradient norms on the host)."""
+    from causeway_core.policies.base import check_finite_chunk
+    from causeway_core.write.cuda_graph import CapturedChunk
+    from causeway_core.write.engine import check_written
+    from causeway_core.write.objectives import objective_weights
+
+    model = adapter.model
+    batch = adapter.build_batch(obs, None)
+    shape = (1, model.config.chunk_size, model.config.max_action_dim)
+    weights = torch.as_tensor(objective_weights(ALL_CHANNELS, DIRECTIONS), dtype=torch.float32, device=device)
+    gains = torch.tensor([RETURN_GAINS.get(c, 0.0) for c in ALL_CHANNELS], dtype=torch.float32, device=device)
+    inputs = {**batch, "noise": model.sample_noise(shape, device)}
+
+    def bare_fn(noise, **b):
+        with torch.no_grad():
+            return adapter.unnormalize(adapter.decode_from(adapter.context_from_batch(b, noise)).float())
+
+    def written_fn(noise, weights, gains, **b):
+        return engine.written_chunk(adapter.context_from_batch(b, noise), weights, gains)
+
+    out = {}
+    for side in ("bare", "causeway"):
+        torch.cuda.empty_cache()
+        torch.cuda.reset_peak_memory_stats(device)
+        t0 = time.perf_counter()
+        if side == "bare":
+            graph = CapturedChunk(bare_fn, inputs)
+            step = lambda: check_finite_chunk(graph.replay(noise=model.sample_noise(shape, device)))  # noqa: E731
+            eager = bare_fn(**inputs)
+            replayed = graph.replay(noise=inputs["noise"]).clone()
+        else:
+            graph = CapturedChunk(written_fn, {**inputs, "weights": weights, "gains": gains})
+            step = lambda: check_written(graph.replay(noise=model.sample_noise(shape, device)), ALL_CHANNELS)  # noqa: E731
+            eager = written_fn(**inputs, weights=weights, gains=gains)["chunk"]
+            replayed = graph.replay(noise=inputs["noise"])["chunk"].clone()
+        _sync(device)
+        capture_s = time.perf_counter() - t0
+        times, _ = time_loop(step, device, chunks, warmup, reset_peak=False)
+        out[side] = {"times": times, "peak": torch.cuda.max_memory_allocated(device), "capture_s": capture_s,
+                     "replay_vs_eager_max_abs": float((replayed - eager).abs().max())}
+        del graph, step, eager, replayed
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="causeway bench latency", description=__doc__.splitlines()[0])
     ap.add_argument("--policy", choices=("pi05", "act"), default="pi05")
@@ -119,15 +168,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--chunks", type=int, default=50)
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--vjp", choices=("batched", "per_channel"), default="batched")
+    ap.add_argument("--modes", default="eager",
+                    help="comma-separated: eager (LeRobot's predict_action_chunk vs WriteEngine), "
+                         "graphs (both sides one CUDA graph each; pi05 on CUDA only)")
     ap.add_argument("--json", default=None, help="write the figures here")
     args = ap.parse_args(argv)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if set(modes) - {"eager", "graphs"}:
+        ap.error(f"unknown mode(s) in {args.modes!r}")
 
-    from causeway_core.write.composition import compose_delta
     from causeway_core.write.engine import WriteEngine, WriteEngineConfig
 
     device = torch.device(args.device)
     size = args.size or ("full" if device.type == "cuda" else "tiny")
     dtype = args.dtype or ("bfloat16" if device.type == "cuda" else "float32")
+    if "graphs" in modes and (device.type != "cuda" or args.policy != "pi05"):
+        ap.error("--modes graphs needs --policy pi05 on a CUDA device")
     if device.type == "cuda":
         torch.backends.cuda.matmul.allow_tf32 = True
     t_build = time.perf_counter()
@@ -138,6 +194,53 @@ def main(argv: list[str] | None = None) -> int:
     build_s = time.perf_counter() - t_build
     engine = WriteEngine(adapter, WriteEngineConfig(vjp=args.vjp))
     weights = torch.cuda.memory_allocated(device) if device.type == "cuda" else -1
+    med = lambda xs: statistics.median(xs) * 1e3  # noqa: E731  ms
+    gib = lambda b: round(b / 2**30, 3) if b >= 0 else None  # noqa: E731
+    result = {
+        "policy": label,
+        "device": torch.cuda.get_device_name(device) if device.type == "cuda" else f"cpu ({torch.get_num_threads()} threads)",
+        "torch": torch.__version__,
+        "chunks": args.chunks,
+        "warmup": args.warmup,
+        "K": adapter.num_decoding_steps,
+        "H": adapter.chunk_length,
+        "vjp": args.vjp,
+        "build_s": round(build_s, 1),
+        "weights_gib": gib(weights),
+    }
+    for mode in modes:
+        if mode == "eager":
+            bare_times, bare_peak, cw_times, cw_peak, stages = eager_sides(adapter, engine, obs, bare, device,
+                                                                          args.chunks, args.warmup)
+            extra = {"causeway_stage_ms_median": {k: round(med(v), 2) for k, v in stages.items()}}
+        else:
+            sides = graphed_sides(adapter, engine, obs, device, args.chunks, args.warmup)
+            bare_times, bare_peak = sides["bare"]["times"], sides["bare"]["peak"]
+            cw_times, cw_peak = sides["causeway"]["times"], sides["causeway"]["peak"]
+            extra = {"capture_s": {k: round(v["capture_s"], 1) for k, v in sides.items()},
+                     "replay_vs_eager_max_abs": {k: v["replay_vs_eager_max_abs"] for k, v in sides.items()}}
+        result[mode] = {
+            "bare_ms_median": round(med(bare_times), 2),
+            "causeway_ms_median": round(med(cw_times), 2),
+            "ratio": round(med(cw_times) / med(bare_times), 3),
+            "bare_peak_gib": gib(bare_peak),
+            "causeway_peak_gib": gib(cw_peak),
+            "peak_overhead_gib": gib(cw_peak - bare_peak) if bare_peak >= 0 else None,
+            **extra,
+        }
+        print(json.dumps({mode: result[mode]}), flush=True)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text + "\n")
+    return 0
+
+
+def eager_sides(adapter, engine, obs, bare, device, chunks: int, warmup: int):
+    """Bare = LeRobot's own predict_action_chunk; Causeway = WriteEngine's eager path with stage timings."""
+    from causeway_core.write.composition import compose_delta
+
     stages: dict[str, list[float]] = {"prefix": [], "gradient_pass": [], "final_decode": []}
 
     def causeway():
@@ -158,37 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         stages["final_decode"].append(t3 - t2)
 
     with torch.no_grad():
-        bare_times, bare_peak = time_loop(bare, device, args.chunks, args.warmup)
-    cw_times, cw_peak = time_loop(causeway, device, args.chunks, args.warmup)
-    for k in stages:
-        stages[k] = stages[k][args.warmup:]
-
-    med = lambda xs: statistics.median(xs) * 1e3  # noqa: E731  ms
-    result = {
-        "policy": label,
-        "device": torch.cuda.get_device_name(device) if device.type == "cuda" else f"cpu ({torch.get_num_threads()} threads)",
-        "torch": torch.__version__,
-        "chunks": args.chunks,
-        "warmup": args.warmup,
-        "K": adapter.num_decoding_steps,
-        "H": adapter.chunk_length,
-        "vjp": args.vjp,
-        "build_s": round(build_s, 1),
-        "bare_ms_median": round(med(bare_times), 2),
-        "causeway_ms_median": round(med(cw_times), 2),
-        "ratio": round(med(cw_times) / med(bare_times), 3),
-        "causeway_stage_ms_median": {k: round(med(v), 2) for k, v in stages.items()},
-        "weights_gib": round(weights / 2**30, 3) if weights >= 0 else None,
-        "bare_peak_gib": round(bare_peak / 2**30, 3) if bare_peak >= 0 else None,
-        "causeway_peak_gib": round(cw_peak / 2**30, 3) if cw_peak >= 0 else None,
-        "peak_overhead_gib": round((cw_peak - bare_peak) / 2**30, 3) if bare_peak >= 0 else None,
-    }
-    text = json.dumps(result, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as fh:
-            fh.write(text + "\n")
-    return 0
+        bare_times, bare_peak = time_loop(bare, device, chunks, warmup)
+    cw_times, cw_peak = time_loop(causeway, device, chunks, warmup)
+    return bare_times, bare_peak, cw_times, cw_peak, {k: v[warmup:] for k, v in stages.items()}
 
 
 if __name__ == "__main__":

@@ -161,18 +161,25 @@ class PI05FrozenPolicy(FrozenPolicy):
         return batch
 
     # --- decoding --------------------------------------------------------------------------------
-    @torch.no_grad()
     def prepare(self, obs: Mapping[str, Any], instruction: str | None, noise: torch.Tensor | None = None) -> DecodeContext:
+        batch = self.build_batch(obs, instruction)
+        if noise is None:  # same order as sample_actions: noise first, from the global RNG
+            model = self.model
+            noise = model.sample_noise((batch[TOKENS_KEY].shape[0], model.config.chunk_size, model.config.max_action_dim),
+                                       self.device)
+        return self.context_from_batch(batch, noise)
+
+    @torch.no_grad()
+    def context_from_batch(self, batch: dict[str, Any], noise: torch.Tensor) -> DecodeContext:
+        """The prefix (SigLIP + Gemma VLM over images and language) of a built batch, once, under
+        no_grad: its KV cache is what every decode of this inference step reuses. Device work only
+        (no host synchronisation), so it can be part of a captured CUDA graph."""
         from lerobot.policies.common.vla_utils import make_att_2d_masks, prepare_attention_masks_4d
 
         self.policy.eval()
         model = self.model
-        batch = self.build_batch(obs, instruction)
         images, img_masks = self.policy._preprocess_images(batch)
         tokens, masks = batch[TOKENS_KEY], batch[MASK_KEY]
-        bsize = tokens.shape[0]
-        if noise is None:  # same order as sample_actions: noise first, from the global RNG
-            noise = model.sample_noise((bsize, model.config.chunk_size, model.config.max_action_dim), tokens.device)
         prefix_embs, prefix_pad_masks, prefix_att_masks = model.embed_prefix(images, img_masks, tokens, masks)
         att_2d = make_att_2d_masks(prefix_pad_masks, prefix_att_masks)
         position_ids = torch.cumsum(prefix_pad_masks, dim=1) - 1

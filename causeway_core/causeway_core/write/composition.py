@@ -18,7 +18,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["CHANNELS", "compose_delta"]
+__all__ = ["CHANNELS", "check_gains", "compose_delta"]
 
 #: The four write channels of Sec. IV-A, in a fixed order.
 CHANNELS: tuple[str, ...] = ("position", "approach", "roll", "gripper")
@@ -34,16 +34,7 @@ def compose_delta(directions: Mapping[str, Any], gains: Mapping[str, float]) -> 
     (Eq. 16 keeps release separate), holds a negative or non-finite gain, or when a needed
     direction is missing or the directions' shapes differ.
     """
-    if not gains:
-        raise ValueError("compose_delta: no active channel in gains (the write is off)")
-    unknown = [c for c in gains if c not in CHANNELS]
-    if unknown:
-        raise ValueError(f"compose_delta: unknown channel(s) {unknown}; expected names in {CHANNELS}")
-    if "gripper" in gains and len(gains) > 1:
-        raise ValueError(
-            "compose_delta: the gripper channel is used alone during release (Eq. 16); got "
-            f"channels {sorted(gains)}"
-        )
+    gains = check_gains(gains)
     missing = [c for c in gains if c not in directions]
     if missing:
         raise ValueError(f"compose_delta: no direction given for active channel(s) {missing}")
@@ -54,11 +45,6 @@ def compose_delta(directions: Mapping[str, Any], gains: Mapping[str, float]) -> 
         if channel not in gains:
             continue
         gain = gains[channel]
-        if isinstance(gain, bool):
-            raise ValueError(f"compose_delta: gain for {channel!r} must be a number, got {gain!r}")
-        gain = float(gain)
-        if not math.isfinite(gain) or gain < 0.0:
-            raise ValueError(f"compose_delta: gain for {channel!r} must be finite and >= 0, got {gain}")
         direction = directions[channel]
         this_shape = tuple(getattr(direction, "shape", ()))
         if shape is None:
@@ -70,3 +56,32 @@ def compose_delta(directions: Mapping[str, Any], gains: Mapping[str, float]) -> 
         term = gain * direction
         delta = term if delta is None else delta + term
     return delta
+
+
+def check_gains(gains: Mapping[str, float]) -> dict[str, float]:
+    """The gains of Eq. 16 as floats, in :data:`CHANNELS` order; ``ValueError`` when empty (the write
+    is off), naming an unknown channel, mixing the gripper channel with the others (release is
+    separate), or holding a negative or non-finite gain."""
+    if not gains:
+        raise ValueError("compose_delta: no active channel in gains (the write is off)")
+    unknown = [c for c in gains if c not in CHANNELS]
+    if unknown:
+        raise ValueError(f"compose_delta: unknown channel(s) {unknown}; expected names in {CHANNELS}")
+    if "gripper" in gains and len(gains) > 1:
+        raise ValueError(
+            "compose_delta: the gripper channel is used alone during release (Eq. 16); got "
+            f"channels {sorted(gains)}"
+        )
+    out = {}
+    for channel in CHANNELS:
+        if channel not in gains:
+            continue
+        gain = gains[channel]
+        if isinstance(gain, bool):
+            raise ValueError(f"compose_delta: gain for {channel!r} must be a number, got {gain!r}")
+        gain = float(gain)
+        if not math.isfinite(gain) or gain < 0.0:
+            raise ValueError(f"compose_delta: gain for {channel!r} must be finite and >= 0, got {gain}")
+        out[channel] = gain
+    return out
+

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from causeway_core.policies.base import FrozenPolicy, check_finite_chunk
-from causeway_core.write.objectives import channel_objectives
+from causeway_core.write.objectives import objective_weights, weighted_objectives
 from causeway_core.write.site import DeltaInjection, frozen_parameters
 
 
@@ -60,13 +60,13 @@ class WriteEngine:
         self.modules = policy.site_modules()  # resolves now: a nonexistent layer fails here
         self.hidden_dim = int(policy.hidden_dim)
 
-    def channel_gradients(
-        self,
-        ctx: Any,
-        channels: tuple[str, ...],
-        directions: Mapping[str, np.ndarray],
-    ) -> tuple[dict[str, torch.Tensor], dict[str, float], dict[str, float], torch.Tensor, list[int]]:
-        """ĝ^c for ``channels`` from one decode with the graph kept (Eq. 7, 11)."""
+    def direction_pass(self, ctx: Any, weights: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, list[int]]:
+        """Eq. 7: ∇_δ J^c at δ = 0 for the C objectives ``weights`` (C, 7) (see
+        :func:`~causeway_core.write.objectives.objective_weights`) from ONE graph-kept decode of the
+        complete chunk. Returns (gradients (C, D) float32, J (C,), the δ = 0 chunk, layer calls).
+
+        No host synchronisation (capturable in a CUDA graph); the caller checks the results
+        (:func:`check_written`)."""
         policy = self.policy
         delta = torch.zeros(self.hidden_dim, device=policy.device, dtype=torch.float32, requires_grad=True)
         with frozen_parameters(policy.root), torch.enable_grad():
@@ -74,37 +74,54 @@ class WriteEngine:
             with injection:
                 normalized = policy.decode_from(ctx)
             actions = policy.unnormalize(normalized.float())
-            check_finite_chunk(actions, "decoded chunk (gradient pass)")
-            if any(c == 0 for c in injection.calls):
-                raise RuntimeError(
-                    f"write site layers were not called during decoding (calls {injection.calls}); "
-                    "δ never reached the action tokens"
-                )
-            objectives = channel_objectives(actions, channels, directions)
-            n = len(channels)
+            objectives = weighted_objectives(actions, weights)
+            n = int(weights.shape[0])
             if self.config.vjp == "batched" and n > 1:
                 basis = torch.eye(n, device=objectives.device, dtype=objectives.dtype)
-                (grads,) = torch.autograd.grad(objectives, delta, grad_outputs=basis, is_grads_batched=True)
+                (grads,) = torch.autograd.grad(objectives, delta, grad_outputs=basis, is_grads_batched=True,
+                                               allow_unused=True, materialize_grads=True)
             else:
                 rows = []
                 for i in range(n):
-                    (g,) = torch.autograd.grad(objectives[i], delta, retain_graph=i < n - 1)
+                    (g,) = torch.autograd.grad(objectives[i], delta, retain_graph=i < n - 1,
+                                               allow_unused=True, materialize_grads=True)
                     rows.append(g)
                 grads = torch.stack(rows)
-        units, norms = {}, {}
-        for i, channel in enumerate(channels):
-            g = grads[i].float()
-            norm = float(g.norm())
-            if not math.isfinite(norm):
-                raise FloatingPointError(f"gradient of channel {channel!r} is NaN/inf")
-            if norm < self.config.min_grad_norm:
-                raise FloatingPointError(
-                    f"gradient of channel {channel!r} is zero (‖∇δ J‖={norm:.3g}); the write cannot steer it"
-                )
-            units[channel] = g / norm
-            norms[channel] = norm
-        values = {c: float(objectives[i].detach()) for i, c in enumerate(channels)}
-        return units, values, norms, actions.detach(), list(injection.calls)
+        return grads.float(), objectives.detach(), actions.detach(), list(injection.calls)
+
+    def channel_gradients(
+        self,
+        ctx: Any,
+        channels: tuple[str, ...],
+        directions: Mapping[str, np.ndarray],
+    ) -> tuple[dict[str, torch.Tensor], dict[str, float], dict[str, float], torch.Tensor, list[int]]:
+        """ĝ^c for ``channels`` from one decode with the graph kept (Eq. 7, 11)."""
+        weights = torch.as_tensor(objective_weights(channels, directions), dtype=torch.float32, device=self.policy.device)
+        grads, objectives, actions, calls = self.direction_pass(ctx, weights)
+        check_layer_calls(calls)
+        check_finite_chunk(actions, "decoded chunk (gradient pass)")
+        norms = check_gradient_norms(grads.norm(dim=1), channels, self.config.min_grad_norm)
+        units = {c: grads[i] / norms[c] for i, c in enumerate(channels)}
+        values = {c: float(objectives[i]) for i, c in enumerate(channels)}
+        return units, values, norms, actions, calls
+
+    def written_chunk(self, ctx: Any, weights: torch.Tensor, gains: torch.Tensor) -> dict[str, torch.Tensor]:
+        """One written inference step as device tensors only (Eq. 7, 11, 16, 6): directions at δ = 0,
+        ĝ^c = ∇J^c/‖∇J^c‖, δ_t = Σ_c gains[c] ĝ^c, final chunk decoded with δ_t. ``gains`` (C,) are
+        already the schedule's (and :func:`~causeway_core.write.composition.check_gains`-checked).
+
+        The same arithmetic as :meth:`step`, with no host synchronisation, so the whole step can be
+        captured in one CUDA graph (:class:`~causeway_core.write.cuda_graph.CapturedChunk`); check
+        the result with :func:`check_written`."""
+        grads, objectives, bare, calls = self.direction_pass(ctx, weights)
+        norms = grads.norm(dim=1)
+        units = grads / norms[:, None]
+        delta = gains.to(units.dtype) @ units
+        with torch.no_grad(), DeltaInjection(self.modules, self.policy.write_site, delta):
+            chunk = self.policy.unnormalize(self.policy.decode_from(ctx).float())
+        return {"chunk": chunk, "bare_chunk": bare, "delta": delta, "unit_gradients": units,
+                "gradient_norms": norms, "objectives": objectives,
+                "layer_calls": torch.as_tensor(calls)}
 
     def step(
         self,
@@ -147,4 +164,39 @@ class WriteEngine:
             chunk = self.policy.unnormalize(self.policy.decode_from(ctx).float())
         check_finite_chunk(chunk, "decoded chunk (with δ_t)")
         return chunk
+
+
+def check_layer_calls(calls: list[int]) -> None:
+    if any(c == 0 for c in calls):
+        raise RuntimeError(
+            f"write site layers were not called during decoding (calls {calls}); "
+            "δ never reached the action tokens"
+        )
+
+
+def check_gradient_norms(norms: torch.Tensor, channels: tuple[str, ...], min_norm: float) -> dict[str, float]:
+    """‖∇_δ J^c‖ per channel as floats; NaN/inf or (near-)zero gradients are errors naming the channel."""
+    out = {}
+    for channel, norm in zip(channels, norms.tolist()):
+        if not math.isfinite(norm):
+            raise FloatingPointError(f"gradient of channel {channel!r} is NaN/inf")
+        if norm < min_norm:
+            raise FloatingPointError(
+                f"gradient of channel {channel!r} is zero (‖∇δ J‖={norm:.3g}); the write cannot steer it"
+            )
+        out[channel] = norm
+    return out
+
+
+def check_written(outputs: Mapping[str, torch.Tensor], channels: tuple[str, ...],
+                  min_grad_norm: float = WriteEngineConfig.min_grad_norm) -> dict[str, float]:
+    """The checks :meth:`WriteEngine.step` makes, on the tensors of :meth:`WriteEngine.written_chunk`
+    (after a CUDA-graph replay): site layers called, finite chunks, usable gradients, finite δ_t."""
+    check_layer_calls(outputs["layer_calls"].tolist())
+    check_finite_chunk(outputs["bare_chunk"], "decoded chunk (gradient pass)")
+    norms = check_gradient_norms(outputs["gradient_norms"], channels, min_grad_norm)
+    if not torch.isfinite(outputs["delta"]).all():
+        raise FloatingPointError("composed δ_t contains NaN/inf")
+    check_finite_chunk(outputs["chunk"], "decoded chunk (with δ_t)")
+    return norms
 

@@ -58,34 +58,47 @@ def chunk_sums(actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch
     return total[:, TRANSLATION], total[:, ROTATION], total[:, GRIPPER]
 
 
-def channel_objectives(
-    actions: torch.Tensor,
-    channels: Sequence[str],
-    directions: Mapping[str, np.ndarray | torch.Tensor],
-) -> torch.Tensor:
-    """Stack (J^c for c in channels) → shape (C,), each summed over the batch.
+def objective_weights(channels: Sequence[str], directions: Mapping[str, np.ndarray | torch.Tensor]) -> np.ndarray:
+    """W (C, 7) with J = W · Σ_h a_h (Eq. 9, 13, 14 and J^g): every channel objective is linear in
+    the chunk sums of Eq. 8, so all C of them are one matrix-vector product on the device (no host
+    round trip: the form a CUDA graph can capture, see :mod:`causeway_core.write.cuda_graph`).
 
     ``directions[c]`` is a unit 3-vector (world frame) for position/approach/roll; a zero or
     non-finite direction for a requested channel is an error naming it (the write could only
     produce a zero gradient there).
     """
-    xyz, rot, g = chunk_sums(actions)
-    values = []
-    for channel in channels:
+    weights = np.zeros((len(channels), ACTION_DIM))
+    for i, channel in enumerate(channels):
         if channel == "gripper":
-            values.append(-g.sum())
+            weights[i, GRIPPER] = -1.0
             continue
         if channel not in _DIRECTED:
             raise ValueError(f"unknown write channel {channel!r}; expected one of {CHANNELS}")
         if channel not in directions:
             raise ValueError(f"no direction given for write channel {channel!r}")
-        u = torch.as_tensor(np.asarray(directions[channel], dtype=float) if not torch.is_tensor(
-            directions[channel]) else directions[channel])
-        u = u.to(device=actions.device, dtype=actions.dtype)
+        u = directions[channel]
+        u = u.detach().cpu().double().numpy() if torch.is_tensor(u) else np.asarray(u, dtype=float)
         if u.shape != (3,):
             raise ValueError(f"direction for channel {channel!r} must have shape (3,), got {tuple(u.shape)}")
-        if not torch.isfinite(u).all() or float(u.norm()) < 1e-9:
+        if not np.isfinite(u).all() or float(np.linalg.norm(u)) < 1e-9:
             raise ValueError(f"direction for channel {channel!r} is zero or non-finite: {u.tolist()}")
-        component = xyz if channel == "position" else rot
-        values.append((component @ u).sum())
-    return torch.stack(values)
+        weights[i, _DIRECTED[channel]] = u
+    return weights
+
+
+def weighted_objectives(actions: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """(J^c)_c = W · Σ_{b,h} a_{b,h} for an unnormalised chunk (B, H, A) and W (C, 7) on its device."""
+    _check_chunk(actions)
+    return weights.to(actions.dtype) @ actions.sum(dim=(0, 1))[:ACTION_DIM]
+
+
+def channel_objectives(
+    actions: torch.Tensor,
+    channels: Sequence[str],
+    directions: Mapping[str, np.ndarray | torch.Tensor],
+) -> torch.Tensor:
+    """Stack (J^c for c in channels) → shape (C,), each summed over the batch (see
+    :func:`objective_weights` for the checks on ``directions``)."""
+    _check_chunk(actions)
+    weights = torch.as_tensor(objective_weights(channels, directions), dtype=actions.dtype)
+    return weighted_objectives(actions, weights.to(actions.device))

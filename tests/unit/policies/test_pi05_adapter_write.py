@@ -172,3 +172,84 @@ def test_tokenizer_callable_builds_prompt_and_enforces_limit(tiny_pi05, make_pi0
     short = PI05FrozenPolicy(tiny_pi05, layers=(LAYER,), tokenizer=lambda text: word_ids(text)[:10])
     chunk = short.decode(obs, "press the button")
     assert chunk.shape == (1, tiny_pi05.config.chunk_size, 7)
+
+
+def _written_inputs(adapter, chans, gains):
+    from causeway_core.write.objectives import objective_weights
+
+    weights = torch.as_tensor(objective_weights(chans, DIRS), dtype=torch.float32)
+    return weights, torch.tensor([gains[c] for c in chans], dtype=torch.float32)
+
+
+def test_fused_written_chunk_equals_the_engine_step(tiny_pi05, make_pi05_obs, make_unnormalizer):
+    """The sync-free form of one written step (what a CUDA graph captures) computes what
+    WriteEngine.step does: same directions, same δ_t (Eq. 16), same final chunk."""
+    from causeway_core.write.composition import compose_delta
+    from causeway_core.write.engine import check_written
+
+    adapter = _adapter(tiny_pi05, make_unnormalizer)
+    engine = WriteEngine(adapter)
+    chans, gains = ("position", "approach", "roll"), {"position": 0.8, "approach": 0.3, "roll": 0.1}
+    torch.manual_seed(8)
+    ctx = adapter.prepare(make_pi05_obs(8), None)
+    units, values, norms, bare, _ = engine.channel_gradients(ctx, chans, DIRS)
+    eager = engine.decode_with_delta(ctx, compose_delta(units, gains))
+    out = engine.written_chunk(ctx, *_written_inputs(adapter, chans, gains))
+    fused_norms = check_written(out, chans)
+    torch.testing.assert_close(out["chunk"], eager, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(out["bare_chunk"], bare, rtol=0, atol=0)
+    for i, c in enumerate(chans):
+        torch.testing.assert_close(out["unit_gradients"][i], units[c], rtol=1e-5, atol=1e-7)
+        assert fused_norms[c] == pytest.approx(norms[c], rel=1e-6)
+        assert float(out["objectives"][i]) == pytest.approx(values[c], rel=1e-6)
+    assert not torch.allclose(out["chunk"], out["bare_chunk"])
+
+
+def test_whole_written_step_is_capture_safe(tiny_pi05, make_pi05_obs, make_unnormalizer):
+    """CUDA-graph rehearsal on CPU: after one warm-up, prefix + gradient pass + batched VJPs +
+    composition + final decode (and the bare prefix + decode) read no tensor value on the host and
+    create no new host constants — the conditions torch.cuda.graph capture needs."""
+    from causeway_core.write.cuda_graph import cached_host_constants, host_sync_guard
+    from causeway_core.write.engine import check_written
+
+    adapter = _adapter(tiny_pi05, make_unnormalizer)
+    engine = WriteEngine(adapter)
+    chans = ("position", "approach", "roll", "gripper")
+    weights, _ = _written_inputs(adapter, chans, dict.fromkeys(chans, 0.0))
+    gains = torch.tensor([0.8, 0.3, 0.1, 0.0])
+    torch.manual_seed(9)
+    obs = make_pi05_obs(9)
+    batch = adapter.build_batch(obs, None)
+    noise = torch.randn(1, tiny_pi05.config.chunk_size, tiny_pi05.config.max_action_dim)
+
+    def written():
+        return engine.written_chunk(adapter.context_from_batch(batch, noise), weights, gains)
+
+    def bare():
+        with torch.no_grad():
+            return adapter.unnormalize(adapter.decode_from(adapter.context_from_batch(batch, noise)).float())
+
+    with cached_host_constants() as constants:
+        warm, warm_bare = written(), bare()
+    with host_sync_guard(constants):
+        out, again_bare = written(), bare()
+    check_written(out, chans)
+    torch.testing.assert_close(out["chunk"], warm["chunk"], rtol=0, atol=0)
+    torch.testing.assert_close(again_bare, warm_bare, rtol=0, atol=0)
+    with host_sync_guard(constants), pytest.raises(RuntimeError, match="host synchronisation"):
+        bool(out["chunk"].sum() > 0)
+
+
+def test_check_written_names_the_channel_with_a_zero_gradient(tiny_pi05, make_pi05_obs, make_unnormalizer):
+    from causeway_core.write.engine import check_written
+
+    adapter = _adapter(tiny_pi05, make_unnormalizer)
+    torch.manual_seed(10)
+    ctx = adapter.prepare(make_pi05_obs(10), None)
+    out = WriteEngine(adapter).written_chunk(ctx, *_written_inputs(adapter, ("position", "roll"), {"position": 1.0, "roll": 0.5}))
+    out["gradient_norms"] = torch.tensor([1.0, 0.0])
+    with pytest.raises(FloatingPointError, match="'roll' is zero"):
+        check_written(out, ("position", "roll"))
+    out["gradient_norms"], out["chunk"] = torch.tensor([1.0, 1.0]), out["chunk"] * float("nan")
+    with pytest.raises(FloatingPointError, match="with δ_t"):
+        check_written(out, ("position", "roll"))
