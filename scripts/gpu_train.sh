@@ -4,6 +4,9 @@
 #   .carry/wheels/*.whl              lerobot 0.6.1 + its pure-Python deps (+ transformers 5.5.4)
 #   .carry/frames.pt                 FrameTable of data/sim_demos at the gpu preset's image size
 #                                    (causeway train --save-frames; records the dataset's sha256)
+#   FRAMES="a.pt b.pt ..."           several FrameTables instead (concatenated in order; the device
+#                                    carries at most 64 MiB per call, so extra tables can be staged
+#                                    into /tmp by earlier calls on the same warm machine)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
 # Preparing .carry/ here (what produced the committed checkpoints):
 #   pip download --no-deps -d .carry/wheels lerobot==0.6.1 transformers==5.5.4 tokenizers==0.22.2 \
@@ -29,7 +32,7 @@ python3 -c "import torch, lerobot; print('torch', torch.__version__, 'lerobot', 
 pids=()
 for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
-    --frames .carry/frames.pt --instruction-embeddings .carry/instruction_embeddings.json \
+    --frames ${FRAMES:-.carry/frames.pt} --instruction-embeddings .carry/instruction_embeddings.json \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" \
     > "$out/train_$head.log" 2>&1 &
@@ -38,5 +41,8 @@ done
 status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
-for head in $heads; do tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"; done
+for head in $heads; do  # the bundle's non-trained parts (gain profile, re-entry data) travel with it
+  cp -r "checkpoints/sim/$head/causeway.yaml" "checkpoints/sim/$head/reentry" "/tmp/ck/checkpoints/sim/$head/"
+  tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"
+done
 exit $status

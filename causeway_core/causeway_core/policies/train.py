@@ -69,7 +69,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="causeway train", description=__doc__.split("\n\n")[0])
     p.add_argument("--head", required=True, choices=("parallel", "flow", "diffusion"))
     p.add_argument("--dataset", default=str(REPO_ROOT / "data" / "sim_demos"), help="LeRobotDataset root")
-    p.add_argument("--frames", default=None, help="train on a saved FrameTable instead of --dataset")
+    p.add_argument("--frames", nargs="+", default=None,
+                   help="train on saved FrameTable(s) instead of --dataset (several: concatenated in order)")
     p.add_argument("--save-frames", default=None, help="also save the decoded FrameTable here")
     p.add_argument("--instruction-embeddings", default=None, help="preload a frozen-encoder cache (JSON)")
     p.add_argument("--config", default="cpu-small", choices=sorted(PRESETS))
@@ -136,8 +137,10 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.time()
     if args.frames:
-        table = FrameTable.load(args.frames)
-        dataset_desc = f"FrameTable {args.frames} of dataset sha256 {table.source_hash}"
+        parts = [FrameTable.load(f) for f in args.frames]
+        table = FrameTable.concat(parts)
+        dataset_desc = " + ".join(f"FrameTable {f} of dataset sha256 {t.source_hash} ({t.num_episodes} episodes)"
+                                  for f, t in zip(args.frames, parts))
     else:
         table = load_frame_table(args.dataset, preset.image_size, num_workers=args.num_workers)
         dataset_desc = f"LeRobotDataset {args.dataset}"

@@ -86,3 +86,29 @@ def test_train_rejects_a_missing_dataset(tmp_path):
 
     with pytest.raises(FileNotFoundError, match="LeRobotDataset"):
         main(["--head", "flow", "--dataset", str(tmp_path / "nope"), "--steps", "1", "--output", str(tmp_path / "o")])
+
+
+def test_frame_tables_concatenate_with_episode_bounds_tasks_and_recomputed_stats(tiny_dataset, tmp_path):
+    """Demos collected in several runs (different seeds) train as one table: episode ends shift
+    by the frames before them, instructions are matched by text, stats cover every frame, and
+    the save/load round trip keeps it."""
+    from causeway_core.policies.sim_vla.training_data import FrameTable, load_frame_table
+
+    a = load_frame_table(tiny_dataset, 32)
+    b = FrameTable(**{**a.__dict__, "tasks": list(reversed(a.tasks)), "task_index": 1 - a.task_index,
+                      "action": a.action * 3.0, "source_hash": "b" * 64})
+    both = FrameTable.concat([a, b])
+    n = len(a)
+    assert len(both) == 2 * n and both.num_episodes == 2 * a.num_episodes
+    assert torch.equal(both.episode_end[n:], a.episode_end + n)
+    assert both.tasks == a.tasks
+    assert [both.tasks[i] for i in both.task_index[n:].tolist()] == [b.tasks[i] for i in b.task_index.tolist()]
+    torch.testing.assert_close(both.stats["action"]["mean"], torch.cat([a.action, b.action]).mean(0))
+    assert int(both.stats["action"]["count"]) == 2 * n
+    assert both.source_hash not in (a.source_hash, b.source_hash)
+    both.save(tmp_path / "both.pt")
+    again = FrameTable.load(tmp_path / "both.pt")
+    assert torch.equal(again.images["observation.images.front"], both.images["observation.images.front"])
+    bad = FrameTable(**{**a.__dict__, "images": {k: v[:, :, :16, :16] for k, v in a.images.items()}})
+    with pytest.raises(ValueError, match="image shape"):
+        FrameTable.concat([a, bad])

@@ -88,6 +88,48 @@ class FrameTable:
         batch["task"] = [self.tasks[t] for t in task_index]
         return batch
 
+    @staticmethod
+    def concat(tables: "list[FrameTable]") -> "FrameTable":
+        """One table of several datasets' frames (e.g. demos collected with different seeds), in
+        order. Cameras, image size and features must agree; instructions are matched by text; the
+        state/action stats are recomputed over all frames (LeRobot's keys: min, max, mean, std,
+        count, q01 … q99); ``source_hash`` = sha256 over the parts' hashes, in order."""
+        if not tables:
+            raise ValueError("FrameTable.concat needs at least one table")
+        if len(tables) == 1:
+            return tables[0]
+        first = tables[0]
+        for t in tables[1:]:
+            if list(t.images) != list(first.images):
+                raise ValueError(f"frame tables have different cameras: {list(first.images)} vs {list(t.images)}")
+            for k in first.images:
+                if t.images[k].shape[1:] != first.images[k].shape[1:]:
+                    raise ValueError(f"camera {k!r}: image shape {tuple(t.images[k].shape[1:])} "
+                                     f"vs {tuple(first.images[k].shape[1:])}")
+            for k in ("observation.state", "action"):
+                if tuple(t.features[k]["shape"]) != tuple(first.features[k]["shape"]):
+                    raise ValueError(f"feature {k!r} has shape {t.features[k]['shape']} vs {first.features[k]['shape']}")
+        tasks = list(first.tasks)
+        for t in tables[1:]:
+            tasks += [x for x in t.tasks if x not in tasks]
+        offsets, total = [], 0
+        for t in tables:
+            offsets.append(total)
+            total += len(t)
+        state = torch.cat([t.state for t in tables])
+        action = torch.cat([t.action for t in tables])
+        return FrameTable(
+            images={k: torch.cat([t.images[k] for t in tables]) for k in first.images},
+            state=state, action=action,
+            episode_end=torch.cat([t.episode_end + off for t, off in zip(tables, offsets)]),
+            task_index=torch.cat([torch.as_tensor([tasks.index(x) for x in t.tasks])[t.task_index] for t in tables]),
+            tasks=tasks,
+            stats={"observation.state": frame_stats(state), "action": frame_stats(action)},
+            features=first.features,
+            source_hash=hashlib.sha256("+".join(t.source_hash for t in tables).encode()).hexdigest(),
+            num_episodes=sum(t.num_episodes for t in tables),
+        )
+
     def save(self, path: str | Path) -> None:
         """torch.save of the table, each camera's uint8 frames LZMA-compressed in "step order"
         (frame k of every episode of a task next to each other: nearly identical renders, so the
@@ -124,6 +166,17 @@ class FrameTable:
             images[k] = frames
         data["images"] = images
         return FrameTable(**data)
+
+
+def frame_stats(x: torch.Tensor) -> dict[str, torch.Tensor]:
+    """LeRobot's per-feature stats keys over all frames of ``x`` (N, F): min, max, mean, std
+    (population), count, q01, q10, q50, q90, q99."""
+    x = x.double()
+    out = {"min": x.min(0).values, "max": x.max(0).values, "mean": x.mean(0), "std": x.std(0, unbiased=False),
+           "count": torch.tensor([x.shape[0]])}
+    for q in (1, 10, 50, 90, 99):
+        out[f"q{q:02d}"] = torch.quantile(x, q / 100.0, dim=0)
+    return {k: v.float() if v.is_floating_point() else v for k, v in out.items()}
 
 
 def random_shift(x: torch.Tensor, pad: int, offsets: torch.Tensor) -> torch.Tensor:
