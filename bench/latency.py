@@ -134,12 +134,21 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
     def written_fn(noise, weights, gains, **b):
         return engine.written_chunk(adapter.context_from_batch(b, noise), weights, gains)
 
+    def prefix_fn(noise, **b):  # the shared prefix alone: bare − prefix = the K-step decode
+        masks, cache = adapter.context_from_batch(b, noise).prefix
+        return [masks] + [t for layer in cache.layers for t in (layer.keys, layer.values)]
+
     out = {}
-    for side in ("bare", "causeway"):
+    for side in ("prefix", "bare", "causeway"):
         torch.cuda.empty_cache()
         torch.cuda.reset_peak_memory_stats(device)
         t0 = time.perf_counter()
-        if side == "bare":
+        if side == "prefix":
+            graph = CapturedChunk(prefix_fn, inputs)
+            step = lambda: graph.replay(noise=model.sample_noise(shape, device))  # noqa: E731
+            eager = prefix_fn(**inputs)[-1]
+            replayed = graph.replay(noise=inputs["noise"])[-1].clone()
+        elif side == "bare":
             graph = CapturedChunk(bare_fn, inputs)
             step = lambda: check_finite_chunk(graph.replay(noise=model.sample_noise(shape, device)))  # noqa: E731
             eager = bare_fn(**inputs)
@@ -217,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
             sides = graphed_sides(adapter, engine, obs, device, args.chunks, args.warmup)
             bare_times, bare_peak = sides["bare"]["times"], sides["bare"]["peak"]
             cw_times, cw_peak = sides["causeway"]["times"], sides["causeway"]["peak"]
-            extra = {"capture_s": {k: round(v["capture_s"], 1) for k, v in sides.items()},
+            extra = {"prefix_ms_median": round(med(sides["prefix"]["times"]), 2),
+                     "capture_s": {k: round(v["capture_s"], 1) for k, v in sides.items()},
                      "replay_vs_eager_max_abs": {k: v["replay_vs_eager_max_abs"] for k, v in sides.items()}}
         result[mode] = {
             "bare_ms_median": round(med(bare_times), 2),
