@@ -389,8 +389,10 @@ class PolicyNode(Node):
         task = ctl.task if instruction is None or ctl.instruction == instruction else None
         msg.target_task = task.name if task else ""
         msg.instruction_known = task is not None
-        with self._lock:
-            cursor = self._cursor
+        with self._lock:  # one snapshot: the cursor, its chunk's number and the joint state belong together
+            cursor, chunk_index, joint = self._cursor, self._chunks, self._joint
+            objects = dict(self._objects)
+            first_command_latency = cursor.first_command_latency if cursor is not None else None
         plan = plan or (cursor.plan if cursor else None)
         phase = ctl.phase()
         if self._stopped or self._holding_reason:
@@ -407,23 +409,21 @@ class PolicyNode(Node):
             if step.e_perp is not None:
                 msg.approach_error = [float(x) for x in step.e_perp]
             msg.roll_error = float(step.r or 0.0)
-        if cursor is not None and cursor.first_command_latency is not None:
-            msg.observation_to_command = float(cursor.first_command_latency)
+        if first_command_latency is not None:
+            msg.observation_to_command = float(first_command_latency)
         if plan is not None:
             msg.channel_names = list(plan.gains)
             msg.channel_gains = [float(v) for v in plan.gains.values()]
             msg.write_norm = float(plan.write_norm)
             msg.decode_latency = float(plan.latency_s)
-        with self._lock:
-            joint = self._joint
         if joint is not None and task is not None:
             try:
-                obs = RobotObservation(joint[0], joint[1], {}, dict(self._objects), joint[2])
+                obs = RobotObservation(joint[0], joint[1], {}, objects, joint[2])
                 msg.in_entry_basin, failing = ctl.in_entry_basin(obs)
                 msg.basin_violations = list(failing)
             except (KeyError, ValueError):
                 pass
-        msg.chunk_index = self._chunks
+        msg.chunk_index = chunk_index
         msg.rejection_causes, msg.rejection_counts = self.rejections.as_lists()
         msg.message = self._last_message[:512]
         self.status_pub.publish(msg)
