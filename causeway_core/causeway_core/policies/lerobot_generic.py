@@ -50,7 +50,14 @@ class LeRobotChunkPolicy(FrozenPolicy):
         unnormalizer: ActionUnnormalizer | None = None,
         chunk_length: int | None = None,
         preprocess: Preprocess | None = None,
+        encode: Callable[[dict[str, Any]], Any] | None = None,
+        decode_context: Callable[[Any], torch.Tensor] | None = None,
+        velocity: Callable[[Any, torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
     ):
+        if (encode is None) != (decode_context is None):
+            raise ValueError("encode and decode_context come together (the two halves of predict_action_chunk)")
+        if velocity is not None and encode is None:
+            raise ValueError("a velocity field needs encode/decode_context (it is evaluated on the encoded context)")
         if num_decoding_steps < 1:
             raise ValueError(f"num_decoding_steps must be >= 1, got {num_decoding_steps}")
         self.policy = policy
@@ -61,6 +68,8 @@ class LeRobotChunkPolicy(FrozenPolicy):
         self.unnormalizer = unnormalizer or IdentityUnnormalizer()
         self.chunk_length = int(chunk_length or policy.config.chunk_size)
         self.preprocess = preprocess
+        self.encode, self.decode_context, self._velocity = encode, decode_context, velocity
+        self.is_flow_matching = velocity is not None
         write_site.resolve(policy)  # a nonexistent layer fails at construction
         policy.eval()
 
@@ -83,7 +92,27 @@ class LeRobotChunkPolicy(FrozenPolicy):
     def prepare(self, obs: Mapping[str, Any], instruction: str | None) -> DecodeContext:
         batch = self.build_batch(obs, instruction)
         seed = int(torch.randint(0, 2**62, (1,)).item())
-        return DecodeContext(batch=batch, extras={"seed": seed})
+        prefix = noise = None
+        if self.encode is not None:
+            self.policy.eval()
+            with torch.no_grad():
+                prefix = self.encode(batch)
+        if self.is_flow_matching:  # the x_1 that decode_from's replayed RNG draws first
+            devices = [self.device] if self.device.type == "cuda" else []
+            with torch.random.fork_rng(devices=devices):
+                torch.manual_seed(seed)
+                shape = (prefix.shape[0], self.chunk_length, self.policy.config.output_features["action"].shape[0])
+                noise = torch.randn(shape, device=prefix.device, dtype=prefix.dtype)
+        return DecodeContext(batch=batch, noise=noise, prefix=prefix, extras={"seed": seed})
+
+    def velocity(self, ctx: DecodeContext, x_t: torch.Tensor, timestep: torch.Tensor) -> torch.Tensor:
+        """v(x_t, t | context) of one Euler step (flow-matching policies only)."""
+        if self._velocity is None:
+            raise TypeError(f"{type(self.policy).__name__} was wrapped without a velocity field")
+        return self._velocity(ctx.prefix, x_t, timestep)
+
+    def crop_actions(self, actions: torch.Tensor) -> torch.Tensor:
+        return actions
 
     def decode_from(self, ctx: DecodeContext) -> torch.Tensor:
         self.policy.eval()
@@ -92,7 +121,9 @@ class LeRobotChunkPolicy(FrozenPolicy):
             torch.manual_seed(ctx.extras["seed"])
             if hasattr(self.policy, "reset"):
                 self.policy.reset()
-            if torch.is_grad_enabled():
+            if ctx.prefix is not None:
+                chunk = self.decode_context(ctx.prefix)
+            elif torch.is_grad_enabled():
                 chunk = call_unwrapped(self.policy.predict_action_chunk, ctx.batch)
             else:
                 chunk = self.policy.predict_action_chunk(ctx.batch)

@@ -81,6 +81,57 @@ def test_generic_adapter_drives_the_checkpoint(tiny_checkpoints, head):
         fp.decode({k: v for k, v in _obs().items() if k != "observation.state"}, "press the button")
 
 
+@pytest.mark.parametrize("head", ["parallel", "flow", "diffusion"])
+def test_adapter_encodes_the_context_once_and_decodes_like_the_policy(tiny_checkpoints, head):
+    """The context encoder runs once per inference step (prepare), not in every decode, and the
+    split decode is the policy's own predict_action_chunk bit for bit (same RNG draws)."""
+    from causeway_core.policies.sim_vla.loading import frozen_sim_vla
+
+    fp = frozen_sim_vla(tiny_checkpoints[head])
+    calls = []
+    handle = fp.policy.model.context_encoder.register_forward_hook(lambda *_: calls.append(1))
+    try:
+        ctx = fp.prepare(_obs(), "press the button")
+        with torch.no_grad():  # as predict_action_chunk
+            first, second = fp.decode_from(ctx), fp.decode_from(ctx)
+    finally:
+        handle.remove()
+    assert len(calls) == 1
+    assert torch.equal(first, second)
+    torch.manual_seed(ctx.extras["seed"])
+    fp.policy.reset()
+    assert torch.equal(fp.policy.predict_action_chunk(ctx.batch), first)
+
+
+def test_cpg_on_the_flow_head_mixes_velocities_per_step(tiny_checkpoints):
+    """Sec. V-A: CPG on a flow-matching head is v_A + w (v_B − v_A) at each Euler step (both
+    instructions' velocities at all K steps, not a mix of the two finished chunks); w = 0 and w = 1
+    give the bare ℓ_A and ℓ_B chunks."""
+    from causeway_core.baselines import CPGConfig, cpg_decode
+    from causeway_core.policies.sim_vla.loading import frozen_sim_vla
+
+    fp = frozen_sim_vla(tiny_checkpoints["flow"])
+    assert fp.is_flow_matching and not frozen_sim_vla(tiny_checkpoints["diffusion"]).is_flow_matching
+    a, b = "put the bowl on the plate", "press the button"
+    velocity, calls = fp._velocity, []
+    fp._velocity = lambda *args: calls.append(1) or velocity(*args)
+
+    def cpg(w):
+        torch.manual_seed(3)
+        return cpg_decode(fp, _obs(), a, b, CPGConfig(weight=w))
+
+    torch.manual_seed(3)
+    ctx_b = fp.prepare(_obs(), b)
+    ctx_a = fp.prepare(_obs(), a)
+    ctx_a.extras["seed"] = ctx_b.extras["seed"]
+    with torch.no_grad():
+        chunk_a, chunk_b = fp.unnormalize(fp.decode_from(ctx_a)), fp.unnormalize(fp.decode_from(ctx_b))
+    torch.testing.assert_close(cpg(0.0), chunk_a, rtol=1e-5, atol=1e-6)
+    calls.clear()
+    torch.testing.assert_close(cpg(1.0), chunk_b, rtol=1e-5, atol=1e-6)
+    assert len(calls) == 2 * fp.num_decoding_steps
+
+
 def test_train_rejects_a_missing_dataset(tmp_path):
     from causeway_core.policies.train import main
 

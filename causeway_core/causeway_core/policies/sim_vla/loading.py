@@ -6,7 +6,9 @@ folder (``save_pretrained`` files + LeRobot processor JSON/stats + the instructi
 ``frozen_sim_vla(path)`` → :class:`causeway_core.policies.lerobot_generic.LeRobotChunkPolicy`: the
 generic adapter with no special case — write site = the policy's declared decoder block(s)
 (``SimVLAPolicy.write_site``; Eq. 6), K = the head's decoding steps, D = ``dim_action``, the
-checkpoint's own preprocessor as ``preprocess`` and its UnnormalizerProcessorStep as unnormaliser.
+checkpoint's own preprocessor as ``preprocess`` and its UnnormalizerProcessorStep as unnormaliser;
+the context encoder (``SimVLAPolicy.context``) runs once per inference step and every decode
+reuses it (``SimVLAModel.decode``), as π0.5's adapter reuses its VLM prefix.
 
 Observation dict for both: ``observation.images.front`` / ``.wrist`` float (3, H, W) in [0, 1] and
 ``observation.state`` (7,) = joints (rad) + gripper closure (causeway_core.observation layout),
@@ -98,4 +100,7 @@ def frozen_sim_vla(path: str | Path, device: str = "cpu", layers: tuple[int, ...
         unnormalizer=LeRobotUnnormalizer.from_postprocessor(loaded.postprocessor),
         chunk_length=policy.config.chunk_size,
         preprocess=lambda obs, instruction: sim_vla_batch(policy, loaded.preprocessor, obs, instruction),
+        encode=policy.context,  # the context encoder once per step; decodes run the action stream only
+        decode_context=policy.model.decode,
+        velocity=policy.model.head_output if policy.config.head_type == "flow" else None,
     )
