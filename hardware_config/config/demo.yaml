@@ -1,13 +1,17 @@
 # `make demo` / `causeway demo`: one instruction switch in the headless sim, Causeway off then on.
-# The scenario is a cell of the flow head's sweep (docs/results/sweep/h100.md) where the write
-# works about half the time: shelf -> button at step 60 succeeded in 0/8 initial states bare and
-# 4/8 with Causeway (this one, #4, among them). It is a showcase of one switch, not a rate.
+# The scenario is one where the write re-enters with the committed flow head (b1c392c): plate ->
+# button at step 30, initial state 1. In the evaluation harness it entered the button's handoff
+# neighbourhood 4.5 s after the switch (8 of 9 probed cells re-entered, after 3.5-15 s); under
+# ROS on the loaded 2-core VM it did at 11.5 s and handed off at 19 s. Two shelf -> button cells
+# (step 60, and step 30 under ROS timing) had the bowl in the gripper at the switch and stayed in
+# RELEASE for 20+ s. Bare never leaves the bowl. The heads rarely finish B after handoff
+# (docs/results/README.md), so this is a showcase of one switch and its re-entry, not a rate.
 policy: checkpoints/sim/flow       # policy bundle (relative to the repo root)
-scene_task: shelf                  # scene layout / initial state family
-init_index: 4
+scene_task: plate                  # scene layout / initial state family
+init_index: 1
 seed: 0
-first_instruction: put the bowl on the shelf
-switch_step: 60                    # policy steps (10 Hz) after the first instruction
+first_instruction: put the bowl on the plate
+switch_step: 30                    # policy steps (10 Hz) after the first instruction
 second_instruction: press the button
 timeout_s: 45.0                    # sim seconds after the switch
 methods: [bare, causeway]
