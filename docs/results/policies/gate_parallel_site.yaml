@@ -5,24 +5,24 @@ adapter_options:
   - 3
 criterion: max median cos(write-induced motion, u^p) at gated states
 n_gate_trials: 336
-n_gated_states: 92
+n_gated_states: 95
 gated: "probe step >= 30 and |\u0394a| <= 0.1 x its step-0 value"
-step0_median_delta_a_m: 0.008172327652573586
+step0_median_delta_a_m: 0.008291940670460463
 fallback: null
 per_layer:
   model.decoder.blocks.0:
-    median_write_alignment: 0.6478467338190155
-    median_write_response_m: 0.001257779193110764
-    median_delta_h_rel: 0.21871520899567148
+    median_write_alignment: 0.5890438546974905
+    median_write_response_m: 0.012873481027781963
+    median_delta_h_rel: 0.16741688217396222
   model.decoder.blocks.1:
-    median_write_alignment: 0.8143400907216334
-    median_write_response_m: 0.0009027864143718034
-    median_delta_h_rel: 0.13072999148291176
+    median_write_alignment: 0.7317334113755628
+    median_write_response_m: 0.01051769033074379
+    median_delta_h_rel: 0.1109844635879325
   model.decoder.blocks.2:
-    median_write_alignment: 0.8383890901080506
-    median_write_response_m: 0.0009586745873093605
-    median_delta_h_rel: 0.10892678343797718
+    median_write_alignment: 0.8340294649134196
+    median_write_response_m: 0.010353995487093925
+    median_delta_h_rel: 0.0853742101989626
   model.decoder.blocks.3:
-    median_write_alignment: 0.8471728874739323
-    median_write_response_m: 0.0010868533863686025
-    median_delta_h_rel: 0.08814039865951603
+    median_write_alignment: 0.859734695989513
+    median_write_response_m: 0.01118203904479742
+    median_delta_h_rel: 0.06544391792965279
