@@ -2,9 +2,9 @@
 # The scenario is one where the write re-enters with the committed flow head (b1c392c): plate ->
 # button at step 30, initial state 1. In the evaluation harness it entered the button's handoff
 # neighbourhood 4.5 s after the switch (8 of 9 probed cells re-entered, after 3.5-15 s); under
-# ROS on the loaded 2-core VM it did at 11.5 s and handed off at 19 s. Two shelf -> button cells
-# (step 60, and step 30 under ROS timing) had the bowl in the gripper at the switch and stayed in
-# RELEASE for 20+ s. Bare never leaves the bowl. The heads rarely finish B after handoff
+# ROS it re-entered at 6.5 s and handed off at 15.5 s (gripper gain 8: with 4 the RELEASE phase
+# lasted 20+ s or alternated with PREPOINT in 4 runs of this and neighbouring cells). Bare never
+# leaves the bowl. The heads rarely finish B after handoff
 # (docs/results/README.md), so this is a showcase of one switch and its re-entry, not a rate.
 policy: checkpoints/sim/flow       # policy bundle (relative to the repo root)
 scene_task: plate                  # scene layout / initial state family

@@ -19,7 +19,8 @@ profiles:
     approach: 16.0  # 0.05 rad at 16, 0.08 at 32: target not reached; the rule would take 32, but
                     # 4 switch trials re-entered 3/4 at 16 vs 2/4 at 32 (later), so the knee stays
     roll_max: 8.0   # median ΔJ^r 0.56 rad at 8 (0.16 at 4)
-    gripper: 4.0    # median ΔJ^g 5.7 at 4 (2.5 at 2)
+    gripper: 8.0    # median ΔJ^g 5.7 at 4, 13.5 at 8. The rule gives 4, but at 4 RELEASE lasted
+                    # 20+ s or kept re-entering in 4 ROS demo runs; at 8 each release took <= 1 s
   parallel:    # calibration_parallel.json
     position: 16.0  # 0.15 m at 16 (0.08 at 8)
     approach: 32.0  # 0.04 rad at 32: target not reached
