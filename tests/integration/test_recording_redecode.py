@@ -164,7 +164,7 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
 
     # What the check is for: another checkpoint, another gain profile -> divergence, exit 1.
     other = redecode(bag, RedecodeConfig(policy=_other_checkpoint(bundle, tmp_path / "other")))
-    gains = redecode(bag, RedecodeConfig(policy=bundle, gain_profile="parallel"))
+    gains = redecode(bag, RedecodeConfig(policy=bundle, gain_profile="pi05"))  # gains 8-32x below flow's
     for report in (other, gains):
         assert not report.passed and report.joint_error_rad["median"] > report.tolerance_rad, report.summary()
         assert report.diverging > 0.5 * report.commands["recorded"]
