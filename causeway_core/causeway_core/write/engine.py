@@ -105,14 +105,15 @@ class WriteEngine:
         values = {c: float(objectives[i]) for i, c in enumerate(channels)}
         return units, values, norms, actions, calls
 
-    def written_chunk(self, ctx: Any, weights: torch.Tensor, gains: torch.Tensor) -> dict[str, torch.Tensor]:
+    def written_chunk(self, ctx: Any, weights: torch.Tensor, gains: torch.Tensor) -> dict[str, Any]:
         """One written inference step as device tensors only (Eq. 7, 11, 16, 6): directions at δ = 0,
         ĝ^c = ∇J^c/‖∇J^c‖, δ_t = Σ_c gains[c] ĝ^c, final chunk decoded with δ_t. ``gains`` (C,) are
         already the schedule's (and :func:`~causeway_core.write.composition.check_gains`-checked).
 
         The same arithmetic as :meth:`step`, with no host synchronisation, so the whole step can be
         captured in one CUDA graph (:class:`~causeway_core.write.cuda_graph.CapturedChunk`); check
-        the result with :func:`check_written`."""
+        the result with :func:`check_written`. ``layer_calls`` is the host-side count of the run
+        (or of the capture: a replay repeats the captured calls)."""
         grads, objectives, bare, calls = self.direction_pass(ctx, weights)
         norms = grads.norm(dim=1)
         units = grads / norms[:, None]
@@ -120,8 +121,7 @@ class WriteEngine:
         with torch.no_grad(), DeltaInjection(self.modules, self.policy.write_site, delta):
             chunk = self.policy.unnormalize(self.policy.decode_from(ctx).float())
         return {"chunk": chunk, "bare_chunk": bare, "delta": delta, "unit_gradients": units,
-                "gradient_norms": norms, "objectives": objectives,
-                "layer_calls": torch.as_tensor(calls)}
+                "gradient_norms": norms, "objectives": objectives, "layer_calls": calls}
 
     def step(
         self,
@@ -188,11 +188,11 @@ def check_gradient_norms(norms: torch.Tensor, channels: tuple[str, ...], min_nor
     return out
 
 
-def check_written(outputs: Mapping[str, torch.Tensor], channels: tuple[str, ...],
+def check_written(outputs: Mapping[str, Any], channels: tuple[str, ...],
                   min_grad_norm: float = WriteEngineConfig.min_grad_norm) -> dict[str, float]:
     """The checks :meth:`WriteEngine.step` makes, on the tensors of :meth:`WriteEngine.written_chunk`
     (after a CUDA-graph replay): site layers called, finite chunks, usable gradients, finite δ_t."""
-    check_layer_calls(outputs["layer_calls"].tolist())
+    check_layer_calls(outputs["layer_calls"])
     check_finite_chunk(outputs["bare_chunk"], "decoded chunk (gradient pass)")
     norms = check_gradient_norms(outputs["gradient_norms"], channels, min_grad_norm)
     if not torch.isfinite(outputs["delta"]).all():
