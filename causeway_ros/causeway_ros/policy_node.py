@@ -92,6 +92,7 @@ def load_controller(path, device: str = "cpu", gain_profile: str | None = None, 
 class _ChunkCursor:
     chunk: np.ndarray  # (H, 7)
     index: int  # next action to execute
+    skipped: int  # actions skipped at the swap-in: their time had passed (reported in the status)
     executed: int  # actions of this chunk executed so far
     plan: object  # causeway_core.controller.Plan
     first_command_latency: float | None = None  # obs stamp -> first command of this chunk [s]
@@ -368,12 +369,12 @@ class PolicyNode(Node):
                 continue
             if plan.fallback:
                 self._last_message = plan.fallback
-            skip = int(max(0.0, self._now() - plan.obs_stamp) // self.dt)  # actions whose time passed
+            skip = min(int(max(0.0, self._now() - plan.obs_stamp) // self.dt), len(plan.chunk) - 1)  # time passed
             with self._lock:
                 self._plan_pending = False
                 if serial != self._plan_serial:
                     continue  # an instruction arrived while decoding: this chunk is for the old one
-                self._cursor = _ChunkCursor(plan.chunk, min(skip, len(plan.chunk) - 1), 0, plan)
+                self._cursor = _ChunkCursor(plan.chunk, skip, skip, 0, plan)
                 self._chunks += 1
                 self._chunks_since_instruction += 1
             self._publish_status(plan=plan)
@@ -393,6 +394,7 @@ class PolicyNode(Node):
             cursor, chunk_index, joint = self._cursor, self._chunks, self._joint
             objects = dict(self._objects)
             first_command_latency = cursor.first_command_latency if cursor is not None else None
+            skipped = cursor.skipped if cursor is not None else 0
         plan = plan or (cursor.plan if cursor else None)
         phase = ctl.phase()
         if self._stopped or self._holding_reason:
@@ -424,6 +426,7 @@ class PolicyNode(Node):
             except (KeyError, ValueError):
                 pass
         msg.chunk_index = chunk_index
+        msg.skipped_actions = skipped
         msg.rejection_causes, msg.rejection_counts = self.rejections.as_lists()
         msg.message = self._last_message[:512]
         self.status_pub.publish(msg)

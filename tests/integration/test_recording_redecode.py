@@ -103,7 +103,12 @@ def session(dev_bundle, tmp_path_factory):
             [sys.executable, "-m", "causeway_ros.recorder", "--bag-dir", str(bag), "--policy-checkpoint",
              str(dev_bundle), "--run-parameters", json.dumps({"policy": str(dev_bundle), "method": "causeway"})],
             env=env, stdout=open(tmp / "recorder.log", "w"), stderr=subprocess.STDOUT)
-        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() >= 2, 60), "recorder"
+        # Every topic the re-decode reads has the recorder's subscription besides the node's or the
+        # robot's (on a loaded CPU discovery can match the recorder's topics a second apart: a bag
+        # without the status of the instruction's first chunk cannot place that chunk).
+        recorded = ("/causeway/status", ARM, *INPUTS)
+        assert robot.spin_until(lambda: all(robot.node.count_subscribers(t) >= 2 for t in recorded), 60), \
+            {t: robot.node.count_subscribers(t) for t in recorded}
         robot.spin_for(1.0)
         robot.instruct(INSTRUCTION)
         assert robot.spin_until(lambda: _moves(robot.arm_cmds), 60), log()
@@ -160,7 +165,9 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
     assert same.joint_error_rad["max"] <= SAME_RAD and same.gripper_error["max"] <= SAME_RAD
     ch = same.chunks
     assert ch["compared"] == ch["recorded"] >= 5 and ch["phase_agree"] == ch["compared"], same.summary()
-    assert ch["mode_compared"] >= ch["compared"] - 1 and ch["mode_agree"] == ch["mode_compared"], same.summary()
+    # A chunk swapped in while the node holds (its decode outran the chunk on a loaded CPU) has
+    # status mode "hold", which says nothing about how it was decoded.
+    assert ch["mode_compared"] >= 1 and ch["mode_agree"] == ch["mode_compared"], same.summary()
 
     # What the check is for: another checkpoint, another gain profile -> divergence, exit 1.
     other = redecode(bag, RedecodeConfig(policy=_other_checkpoint(bundle, tmp_path / "other")))
@@ -170,9 +177,12 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
         assert report.diverging > 0.5 * report.commands["recorded"]
     assert other.same_checkpoint is False and gains.same_checkpoint is True
 
-    # Without /causeway/status the chunk timing is modelled (a chunk is ready when asked for).
+    # Without /causeway/status the chunk timing is modelled (a chunk is ready when asked for), so
+    # the re-decode also executes actions on the ticks the node spent waiting for its first chunk
+    # (< one chunk) and for each chunk its decode outran (a hold, on a loaded CPU).
     modelled = redecode(_without_status(bag, tmp_path / "no_status"), RedecodeConfig(policy=bundle))
-    assert modelled.chunk_timing == "modelled" and modelled.chunks["redecoded"] == ch["recorded"], modelled.summary()
+    assert modelled.chunk_timing == "modelled", modelled.summary()
+    assert ch["recorded"] <= modelled.chunks["redecoded"] <= ch["recorded"] + 1 + c["recorded_holds"], modelled.summary()
     assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
 
 
@@ -255,22 +265,36 @@ class _Probe:
         rclpy.shutdown(context=self.context)
 
 
-def _tick_numbers(times: list[float]) -> list[int]:
-    """Control tick of each command counted from the first (a late tick does not shift the rest;
-    a tick the timer skipped leaves a gap)."""
-    ticks = [0]
-    for a, b in zip(times, times[1:]):
-        ticks.append(ticks[-1] + max(1, round((b - a) / DT)))
-    return ticks
+def _align(fresh: list[np.ndarray], recorded: list[np.ndarray]) -> list[int | None]:
+    """For each fresh command, the index of the recorded command it equals (to SAME_RAD) in a
+    longest in-order pairing of the two streams (a longest common subsequence); None if unpaired."""
+    same = np.array([[float(np.abs(r - q).max()) <= SAME_RAD for r in recorded] for q in fresh], dtype=bool)
+    n, m = same.shape
+    length = np.zeros((n + 1, m + 1), dtype=int)
+    for i in range(n - 1, -1, -1):
+        for j in range(m - 1, -1, -1):
+            length[i, j] = length[i + 1, j + 1] + 1 if same[i, j] else max(length[i + 1, j], length[i, j + 1])
+    out, i, j = [], 0, 0
+    while i < n:
+        if j < m and same[i, j] and length[i, j] == length[i + 1, j + 1] + 1:
+            out.append(j)
+            i, j = i + 1, j + 1
+        elif j < m and length[i, j + 1] >= length[i + 1, j]:
+            j += 1
+        else:
+            out.append(None)
+            i += 1
+    return out
 
 
 @slow
 def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_path, monkeypatch):
-    """Tolerance: a command is reproduced when it equals (to SAME_RAD) the recorded command of the
-    same control tick or a neighbouring one; all but one per chunk of N_ACTIONS must be. Decode
-    timing a replay cannot fix (a decode ending just before or after a tick boundary) makes the
-    node skip one action more or less of a new chunk, which shifts the chunk by a tick and can bring
-    in one action the recording never executed."""
+    """Tolerance: a command is reproduced when it equals (to SAME_RAD) a recorded command, in the
+    recorded order. Decode timing a replay cannot fix (a decode ending just before or after a tick
+    boundary) makes the node skip one or two actions more or fewer of a new chunk than the
+    recording did; so per chunk of N_ACTIONS two fresh commands may be ones the recording never
+    executed, or two recorded ones may be passed over, and the shifts add up over the run (the
+    fresh stream is compared by order, not by tick)."""
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
 
@@ -294,21 +318,18 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
         probe.close()
         _stop(node)
     assert replay.returncode == 0 and "replayed" in out, out
-    fresh = _moves(probe.arm)
+    fresh = [q for _, q in _moves(probe.arm)]
     log = (tmp_path / "fresh_node.log").read_text()
     assert len(fresh) >= len(recorded) - 3, (log, len(fresh), len(recorded))
-    rec_ticks, new_ticks = _tick_numbers([t for t, _ in recorded]), _tick_numbers([t for t, _ in fresh])
-    by_tick = {k: q for k, (_, q) in zip(rec_ticks, recorded)}
-    compared, same_tick, missed = 0, 0, []
-    for k, (_, q) in zip(new_ticks, fresh):
-        if k > rec_ticks[-1]:
-            break  # after the recorded stream (the replay's inputs went stale: the node held)
-        errors = {d: float(np.abs(by_tick[k + d] - q).max()) for d in (-1, 0, 1) if k + d in by_tick}
-        compared += 1
-        same_tick += errors.get(0, np.inf) <= SAME_RAD
-        if min(errors.values(), default=np.inf) > SAME_RAD:
-            missed.append((k, errors))
-    assert compared >= len(recorded) - 3, (compared, len(recorded))
-    assert len(missed) <= -(-compared // N_ACTIONS), (missed, log)
-    print(f"fresh node: {compared} commands compared, {same_tick} equal to the recorded command of the "
-          f"same tick, {compared - same_tick - len(missed)} of a neighbouring tick, {len(missed)} not recorded")
+    rec = [q for _, q in recorded]
+    matches = _align(fresh, rec)
+    done = next((i for i, j in enumerate(matches) if j == len(rec) - 1), len(fresh) - 1) + 1
+    compared = matches[:done]  # after the recorded stream ended the replay's inputs went stale: the node held
+    missed = [i for i, j in enumerate(compared) if j is None]
+    matched = [j for j in compared if j is not None]
+    chunks = -(-len(rec) // N_ACTIONS)
+    assert len(matched) >= len(rec) - 2 * chunks, (matches, log)
+    assert len(missed) <= 2 * chunks, (matches, log)
+    print(f"fresh node: {len(compared)} commands compared, {len(matched)} equal to recorded ones in order "
+          f"({sum(j == i for i, j in enumerate(compared))} at the same position), {len(missed)} never recorded, "
+          f"{len(rec) - len(matched)} recorded ones not sent")

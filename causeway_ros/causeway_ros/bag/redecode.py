@@ -13,8 +13,8 @@ time; sim time under ``use_sim_time``). :class:`_OfflineNode` does what ``Policy
 * **Chunks** (``_inference_loop``): decoded right after the tick that asks for one (the node's
   inference thread wakes then, so with that tick's schedule step), from the observation the node
   stamped (``observation_to_command`` in /causeway/status, after the chunk's first command);
-  swapped in at the first status with its ``chunk_index``, skipping the actions whose time
-  passed. Without status, swapped in at once (modelled timing).
+  swapped in at the first status with its ``chunk_index``, skipping the actions the node
+  reports it skipped (``skipped_actions``: their time had passed). Without status, swapped in at once (modelled timing).
 * **Noise**: chunk n after an instruction is decoded with ``chunk_seed(noise_seed, n)``, as the
   node does (policy_node.py), so the same checkpoint and code re-decode the same chunk.
 * **Instructions**: at the node's echo of /causeway/instruction in its status; one only the
@@ -23,9 +23,10 @@ time; sim time under ``use_sim_time``). :class:`_OfflineNode` does what ``Policy
 What the bag does not pin down is timing, never policy output, and is taken as whichever
 candidate reproduces the recorded commands: which of the newest two joint states a tick read
 (the command is logged after the tick read its inputs); under use_sim_time, where everything on
-one /clock step shares a log time, whether a camera frame of the decode's step had arrived, and
-whether a swap on a tick's step came before it; and a skip within ``SKIP_AMBIGUITY_S`` of a
-boundary. The report counts these (``skips_settled_by_commands``, ``ticks_by_joint_state_read``).
+one /clock step shares a log time, whether a camera frame of the decode's step had arrived;
+and whether a swap logged just after a tick (``SWAP_LAG_S``: the recorder's lag, or the same
+/clock step) came before it in the node. The report counts these (``swaps_settled_by_commands``,
+``ticks_by_joint_state_read``). The skip at a swap is the node's own (status ``skipped_actions``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
 (``causeway_run``), overridden by the caller. :mod:`.divergence` compares and decides.
@@ -53,11 +54,10 @@ INSTRUCTION_TOPIC = "/causeway/instruction"
 STATUS_TOPIC = "/causeway/status"
 OBJECTS_TOPIC = "/causeway/objects"
 
-# How far the swap time and observation stamp read from the bag can be off the node's own clock
-# readings: the recorder logs a message when its callback runs (ms late on a loaded CPU), under
-# use_sim_time every reading moves in /clock steps (20 ms at the sim's 50 Hz), and a chunk without
-# an observation_to_command report gets a joint state's log time instead.
-SKIP_AMBIGUITY_S = 0.03
+# How much later than a tick's command the status of a chunk swapped in before that tick can be
+# logged: the recorder logs each message when its callback runs (tens of ms late on a loaded CPU,
+# not in the node's order across topics); under use_sim_time both share a /clock step.
+SWAP_LAG_S = 0.05
 TICK_JOINT_CANDIDATES = 2  # the newest joint state logged at/before a command, and the one before
 
 
@@ -226,7 +226,7 @@ class _OfflineNode:
         self.chunk_number = 0  # n of chunk_seed(noise_seed, n)
         self.chunks = 0
         self.plan_errors: list[str] = []
-        self.skips_settled = 0  # chunks whose skip the recorded command settled
+        self.swaps_settled = 0  # chunks whose decode or swap order the recorded commands settled
         self.tick_reads = [0] * TICK_JOINT_CANDIDATES  # ticks that read the newest joint state, the one before
 
     @staticmethod
@@ -365,17 +365,10 @@ class _OfflineNode:
                 return []
         return out
 
-    def skips(self, plan, t: float, obs_stamp: float | None) -> list[int]:
-        """Actions of ``plan`` PolicyNode skips when swapping it in at t: ⌊(t − stamp) / dt⌋, stamp
-        = the node's (when the bag has it) or the joint state's log time. Within SKIP_AMBIGUITY_S
-        of a boundary the neighbouring count too (first = the clock's verdict)."""
-        age = max(0.0, t - (plan.obs_stamp if obs_stamp is None else obs_stamp)) / self.dt
-        out = [int(age)]
-        if age - int(age) < SKIP_AMBIGUITY_S / self.dt and int(age) > 0:
-            out.append(int(age) - 1)
-        if int(age) + 1 - age < SKIP_AMBIGUITY_S / self.dt:
-            out.append(int(age) + 1)
-        return list(dict.fromkeys(min(k, len(plan.chunk) - 1) for k in out))
+    def modelled_skip(self, plan, t: float) -> int:
+        """Actions of ``plan`` PolicyNode skips when swapping it in at t, for a bag without status
+        (which reports the node's own count): ⌊(t − joint state's log time) / dt⌋."""
+        return min(int(max(0.0, t - plan.obs_stamp) // self.dt), len(plan.chunk) - 1)
 
     def command_error(self, t: float, action, recorded_q) -> float:
         """How well executing ``action`` at the tick t reproduces ``recorded_q`` (inf: no command)."""
@@ -388,14 +381,14 @@ class _OfflineNode:
                    for i in range(last, last - TICK_JOINT_CANDIDATES, -1) if i >= 0)
 
     def settle_swap(self, plans: list, swap, t: float, this_q, next_tick) -> tuple[Any, bool, int]:
-        """(plan, swapped in before the tick at t?, skip) for a chunk swapped in at t. The clock
-        decides unless the bag cannot: two candidate decodes (:meth:`plans`), a swap logged on
-        the /clock step of a recorded tick (either came first), a skip near a boundary; then the
-        recorded commands of this tick (``this_q``) and the next (``next_tick`` = (time, q))
-        decide. Counted in ``skips_settled``."""
+        """(plan, swapped in before the tick at t?, skip) for a chunk swapped in at t; the skip is
+        the node's own (status ``skipped_actions``). The clock decides unless the bag cannot: two
+        candidate decodes (:meth:`plans`), a swap logged within ``SWAP_LAG_S`` after a recorded
+        tick (``this_q``: either came first in the node); then the recorded commands of this tick
+        and the next (``next_tick`` = (time, q)) decide. Counted in ``swaps_settled``."""
         tied = isinstance(this_q, np.ndarray)
-        options = [(plan, first, k) for plan in plans for first in ((False, True) if tied else (False,))
-                   for k in self.skips(plan, t, swap.obs_stamp)]
+        options = [(plan, first, min(int(swap.status.skipped_actions), len(plan.chunk) - 1)) for plan in plans
+                   for first in ((False, True) if tied else (False,))]
         if len(options) == 1 or next_tick is None:
             return options[0]
         cursor = self.cursor
@@ -409,7 +402,7 @@ class _OfflineNode:
             e_this = (self.command_error(t, old, this_q) if old is not None else math.inf) if tied else 0.0
             return max(e_this, self.command_error(next_tick[0], plan.chunk[k], next_tick[1]))
 
-        self.skips_settled += 1
+        self.swaps_settled += 1
         return min(options, key=error)
 
     def swap(self, plan, t: float, skip: int) -> None:
@@ -469,7 +462,7 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
         chunks={"recorded": len(agreement["swaps"]) if rec.status else None, "redecoded": node.chunks,
                 "plan_errors": len(node.plan_errors), "plan_error_examples": node.plan_errors[:3],
                 "compared": agreement["compared"], "phase_agree": agreement["phase"],
-                "mode_compared": agreement["mode_compared"], "mode_agree": agreement["mode"], "skips_settled_by_commands": node.skips_settled,
+                "mode_compared": agreement["mode_compared"], "mode_agree": agreement["mode"], "swaps_settled_by_commands": node.swaps_settled,
                 "ticks_by_joint_state_read": node.tick_reads})
 
 
@@ -545,7 +538,7 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             recorded_q = recorded_at[t] if payload else "none"
             motion = isinstance(recorded_q, np.ndarray)
             k = bisect.bisect_left(swap_t, t)
-            if ready and motion and k < len(swaps) and swap_t[k] == t and k not in settled:
+            if ready and motion and k < len(swaps) and swap_t[k] - t <= SWAP_LAG_S and k not in settled:
                 settled[k] = node.settle_swap(ready, swaps[k], t, recorded_q, next_recorded_tick(t))
                 if settled[k][1]:
                     do_swap(settled[k][0], k, t, settled[k][2])
@@ -559,5 +552,5 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 ready = node.plans(t, joint_near=swaps[k].stamp_for(t) if k < len(swaps) else None)
             else:  # modelled timing: the chunk is ready at once
                 for plan in node.plans(t)[:1]:
-                    node.swap(plan, t, node.skips(plan, t, None)[0])
+                    node.swap(plan, t, node.modelled_skip(plan, t))
     return comparison, agreement

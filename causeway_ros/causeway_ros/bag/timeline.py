@@ -11,14 +11,25 @@ from typing import Any
 
 import numpy as np
 
+TICK_EARLY_S = 0.02  # how far before its grid time a tick can be logged (grid phase estimate jitter)
+
 
 def tick_times(arm_times: list[float], t_first: float, t_last: float, dt: float) -> list[tuple[float, bool]]:
     """(time, recorded) of every control tick: the recorded arm message times, and a grid of
-    period dt phase-locked to them (circular mean of their phases) where the node sent nothing."""
+    period dt where the node sent nothing.
+
+    The node's timer fires on a fixed grid; a tick's command is logged at or after its grid time,
+    late by the tick's own delay plus the recorder's (tens of ms on a loaded CPU), never early. So
+    the grid is phase-locked to the on-time ticks (the earliest decile of the recorded phases
+    about their circular mean) and a recorded tick takes the slot at or before it, allowing
+    ``TICK_EARLY_S`` of jitter the other way: a command logged 60 ms late is its own slot's, not
+    a sign that the slot before it was silent."""
     r = np.asarray(arm_times, dtype=float)
     angle = 2 * np.pi * ((r - r[0]) % dt) / dt
-    phase = r[0] + (np.angle(np.exp(1j * angle).mean()) % (2 * np.pi)) / (2 * np.pi) * dt
-    taken = set(np.round((r - phase) / dt).astype(int).tolist())
+    mean = r[0] + (np.angle(np.exp(1j * angle).mean()) % (2 * np.pi)) / (2 * np.pi) * dt
+    offset = (r - mean + dt / 2) % dt - dt / 2  # each tick's phase about the mean, in [-dt/2, dt/2)
+    phase = mean + float(np.quantile(offset, 0.1))
+    taken = set(np.floor((r - phase + TICK_EARLY_S) / dt).astype(int).tolist())
     k0, k1 = int(math.ceil((t_first - phase) / dt)), int(math.floor((t_last - phase) / dt))
     return sorted([(float(t), True) for t in r] + [(phase + k * dt, False) for k in range(k0, k1 + 1) if k not in taken])
 

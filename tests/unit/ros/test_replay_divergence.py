@@ -21,6 +21,26 @@ def test_chunk_seed_is_a_fixed_mix_of_base_and_chunk_number():
         chunk_seed(0, -1)
 
 
+def test_tick_grid_takes_a_late_command_as_its_own_tick_and_fills_only_silent_ticks():
+    """A command logged 60 ms late (loaded CPU) is its own grid slot's; the node's silent ticks
+    (before the first command, during a hold) are filled on the on-time grid."""
+    from causeway_ros.bag.timeline import tick_times
+
+    dt = 0.1
+    jitter = np.random.default_rng(0).uniform(0.0, 0.008, 40)  # logged 0-8 ms after the grid time
+    grid = 5.003 + dt * np.arange(40)
+    sent = grid + jitter
+    sent[12] += 0.06  # a late tick: 160 ms after the one before, 40 ms before the next
+    silent = {20, 21, 22}  # a hold: the node sent nothing on these ticks
+    arm = [float(t) for i, t in enumerate(sent) if i not in silent]
+    ticks = tick_times(arm, t_first=4.8, t_last=float(grid[-1]) + 0.01, dt=dt)
+    filled = [t for t, recorded in ticks if not recorded]
+    assert [t for t, recorded in ticks if recorded] == arm
+    assert len(filled) == 2 + len(silent)  # 4.803 and 4.903 before the first command, and the hold
+    assert filled[:2] == pytest.approx([4.803, 4.903], abs=0.005)
+    assert filled[2:] == pytest.approx([grid[i] for i in sorted(silent)], abs=0.005)
+
+
 def _status(chunk_index, latency=0.0, o2c=0.0, instruction="press the button", message="", mode="causeway"):
     return SimpleNamespace(chunk_index=chunk_index, decode_latency=latency, observation_to_command=o2c,
                            instruction=instruction, message=message, mode=mode, phase="PREPOINT")

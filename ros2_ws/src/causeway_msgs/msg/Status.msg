@@ -29,6 +29,7 @@ float64 write_norm
 float64 decode_latency      # wall time of the last chunk decode [s]
 float64 observation_to_command  # observation stamp of the chunk in use -> its first command sent [s]
 uint32 chunk_index          # chunks decoded since the node started
+uint32 skipped_actions      # actions of the chunk in use skipped at its swap-in (their time had passed)
 
 # Safety envelope: rejections since start, one entry per cause.
 string[] rejection_causes
