@@ -168,6 +168,8 @@ class Recorder(Node):
     def _on_message(self, topic: RecordedTopic, data: bytes, info: Any) -> None:
         index = self._received[topic.name]
         self._received[topic.name] = index + 1
+        if index == 0:  # discovery can match topics seconds apart on a loaded machine: say when each starts
+            self.get_logger().info(f"first message on {topic.name}")
         if topic.image and index % self.config.image_every_n:
             return
         if not self.writer.active:

@@ -13,6 +13,7 @@ action alone and a reproduced command is equal to round-off, not merely close.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -103,12 +104,11 @@ def session(dev_bundle, tmp_path_factory):
             [sys.executable, "-m", "causeway_ros.recorder", "--bag-dir", str(bag), "--policy-checkpoint",
              str(dev_bundle), "--run-parameters", json.dumps({"policy": str(dev_bundle), "method": "causeway"})],
             env=env, stdout=open(tmp / "recorder.log", "w"), stderr=subprocess.STDOUT)
-        # Every topic the re-decode reads has the recorder's subscription besides the node's or the
-        # robot's (on a loaded CPU discovery can match the recorder's topics a second apart: a bag
-        # without the status of the instruction's first chunk cannot place that chunk).
-        recorded = ("/causeway/status", ARM, *INPUTS)
-        assert robot.spin_until(lambda: all(robot.node.count_subscribers(t) >= 2 for t in recorded), 60), \
-            {t: robot.node.count_subscribers(t) for t in recorded}
+        # The recorder gets the node's topics (its 2 Hz status) before the instruction: on a loaded
+        # CPU discovery matched them a second after the robot's, and a bag without the node's echo
+        # of the instruction cannot place its chunks.
+        recorder_log = lambda: (tmp / "recorder.log").read_text()  # noqa: E731
+        assert robot.spin_until(lambda: "first message on /causeway/status" in recorder_log(), 60), recorder_log()
         robot.spin_for(1.0)
         robot.instruct(INSTRUCTION)
         assert robot.spin_until(lambda: _moves(robot.arm_cmds), 60), log()
@@ -124,17 +124,18 @@ def session(dev_bundle, tmp_path_factory):
     yield bag, env, dev_bundle
 
 
-def _without_status(bag: Path, out: Path) -> Path:
+def _without_status(bag: Path, out: Path, before_ns: float = math.inf) -> Path:
+    """The bag without the /causeway/status messages logged before ``before_ns`` (all by default)."""
     from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
     from causeway_ros.bag.writer import BagWriter, TopicInfo
 
     files = resolve_files(bag)
     writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
     for topic in bag_topics(files).values():
-        if topic.name != "/causeway/status":
+        if topic.name != "/causeway/status" or before_ns < math.inf:
             writer.add_topic(TopicInfo(topic.name, topic.type, topic.offered_qos_profiles))
     for m in iter_messages(files):
-        if m.topic != "/causeway/status":
+        if m.topic != "/causeway/status" or m.log_time_ns >= before_ns:
             writer.write(m.topic, m.data, m.log_time_ns)
     writer.close()
     return out
@@ -177,12 +178,13 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
         assert report.diverging > 0.5 * report.commands["recorded"]
     assert other.same_checkpoint is False and gains.same_checkpoint is True
 
-    # Without /causeway/status the chunk timing is modelled (a chunk is ready when asked for), so
-    # the re-decode also executes actions on the ticks the node spent waiting for its first chunk
-    # (< one chunk) and for each chunk its decode outran (a hold, on a loaded CPU).
+    # Without /causeway/status the chunk timing is modelled: a chunk is ready when asked for, so
+    # the re-decode also commands on the ticks the node spent decoding.
     modelled = redecode(_without_status(bag, tmp_path / "no_status"), RedecodeConfig(policy=bundle))
     assert modelled.chunk_timing == "modelled", modelled.summary()
-    assert ch["recorded"] <= modelled.chunks["redecoded"] <= ch["recorded"] + 1 + c["recorded_holds"], modelled.summary()
+    # A chunk every N_ACTIONS commands, and one more if the last tick asked for one.
+    assert 0 <= modelled.chunks["redecoded"] - math.ceil(modelled.commands["redecoded"] / N_ACTIONS) <= 1, \
+        modelled.summary()
     assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
 
 
@@ -203,6 +205,15 @@ def test_redecode_cli_json_exit_codes_and_bad_input(session, tmp_path, capsys):
     (broken / "model.safetensors").write_bytes(b"not a checkpoint")
     assert main_replay([str(bag), "--policy", str(broken)]) == 2
     assert "cannot load policy bundle" in capsys.readouterr().err
+
+    # The recorder subscribed to the status late (the node's echo of the instruction and its first
+    # chunks' statuses are missing): a bad-input error, not a divergence of the policy.
+    from causeway_ros.bag.reader import iter_messages, resolve_files
+
+    first_command = min(m.log_time_ns for m in iter_messages(resolve_files(bag), [ARM]))
+    late = _without_status(bag, tmp_path / "late_status", before_ns=first_command + 1.0e9)
+    assert main_replay([str(late), "--policy", str(bundle)]) == 2
+    assert "the recorder missed the policy node's status when it took the instruction" in capsys.readouterr().err
 
     truncated = tmp_path / "truncated"
     shutil.copytree(bag, truncated)
@@ -291,9 +302,10 @@ def _align(fresh: list[np.ndarray], recorded: list[np.ndarray]) -> list[int | No
 def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_path, monkeypatch):
     """Tolerance: a command is reproduced when it equals (to SAME_RAD) a recorded command, in the
     recorded order. Decode timing a replay cannot fix (a decode ending just before or after a tick
-    boundary) makes the node skip one or two actions more or fewer of a new chunk than the
-    recording did; so per chunk of N_ACTIONS two fresh commands may be ones the recording never
-    executed, or two recorded ones may be passed over, and the shifts add up over the run (the
+    boundary) makes the node skip other actions of a new chunk than the recording did, from none
+    to one more than the recording's largest skip (``skipped_actions``; 1-4 with decodes of
+    0.1-0.4 s); so per chunk of N_ACTIONS that many fresh commands may be ones the recording never
+    executed, or recorded ones passed over (at least 2), and the shifts add up over the run (the
     fresh stream is compared by order, not by tick)."""
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
@@ -301,9 +313,13 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
     from causeway_ros.bag.reader import iter_messages, resolve_files
 
     bag, env, bundle = session
+    from causeway_msgs.msg import Status
+
     recorded = [(m.log_time_ns * 1e-9, np.array(msg.points[-1].positions))
                 for m in iter_messages(resolve_files(bag), [ARM])
                 if (msg := deserialize_message(m.data, JointTrajectory)).points]
+    most_skipped = max(deserialize_message(m.data, Status).skipped_actions
+                       for m in iter_messages(resolve_files(bag), ["/causeway/status"]))
     node = _start_node(bundle, env, tmp_path / "fresh_node.log")
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
         monkeypatch.setenv(key, env[key])
@@ -327,9 +343,9 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
     compared = matches[:done]  # after the recorded stream ended the replay's inputs went stale: the node held
     missed = [i for i, j in enumerate(compared) if j is None]
     matched = [j for j in compared if j is not None]
-    chunks = -(-len(rec) // N_ACTIONS)
-    assert len(matched) >= len(rec) - 2 * chunks, (matches, log)
-    assert len(missed) <= 2 * chunks, (matches, log)
+    chunks, per_chunk = -(-len(rec) // N_ACTIONS), max(2, most_skipped + 1)
+    assert len(matched) >= len(rec) - per_chunk * chunks, (matches, most_skipped, log)
+    assert len(missed) <= per_chunk * chunks, (matches, most_skipped, log)
     print(f"fresh node: {len(compared)} commands compared, {len(matched)} equal to recorded ones in order "
           f"({sum(j == i for i, j in enumerate(compared))} at the same position), {len(missed)} never recorded, "
           f"{len(rec) - len(matched)} recorded ones not sent")

@@ -45,7 +45,7 @@ import numpy as np
 
 from .divergence import DEFAULT_GRIPPER_TOLERANCE, DEFAULT_TOLERANCE_RAD, DivergenceReport, TickComparison
 from .reader import bag_topics, iter_messages, read_run_metadata, resolve_files
-from .timeline import Swap, chunk_swaps, instructions_taken, nearest, tick_times
+from .timeline import Swap, chunk_swaps, instructions_taken, missed_echoes, nearest, tick_times
 
 JOINT_TOPIC = "/joint_states"
 ARM_TOPIC = "/xarm6_traj_controller/joint_trajectory"
@@ -58,6 +58,7 @@ OBJECTS_TOPIC = "/causeway/objects"
 # logged: the recorder logs each message when its callback runs (tens of ms late on a loaded CPU,
 # not in the node's order across topics); under use_sim_time both share a /clock step.
 SWAP_LAG_S = 0.05
+ECHO_LAG_S = 0.2  # the recorder's lag allowed between an instruction message and the node's echo of it
 TICK_JOINT_CANDIDATES = 2  # the newest joint state logged at/before a command, and the one before
 
 
@@ -450,6 +451,13 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
     rec = _read(files, cameras)
     if not rec.arm:
         raise RedecodeError(f"{bag}: no readable message on {ARM_TOPIC}")
+    missed = missed_echoes(rec.status, rec.instructions, [t for t, q in rec.arm if q is not None], ECHO_LAG_S)
+    if missed:
+        t, text, n = missed[0]
+        raise RedecodeError(f"{bag}: the recorder missed the policy node's status when it took the instruction "
+                            f"{text[:80]!r} (log time {t:.3f} s; {n} arm commands follow it before a status shows "
+                            f"it), so the chunks decoded for it cannot be placed; record with the recorder "
+                            f"subscribed to {STATUS_TOPIC} before instructing")
     node = _OfflineNode(controller, rec, params)
     ticks, agreement = _run(node, rec)
     return DivergenceReport.build(

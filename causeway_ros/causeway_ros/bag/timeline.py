@@ -90,9 +90,7 @@ def instructions_taken(status: list[tuple[float, Any]], messages: list[tuple[flo
     matched yet) from that status (its text cut to the status' 256 characters)."""
     status_t = [t for t, _ in status]
     events, echoes = [], set()
-    for t, text in messages:
-        i = bisect.bisect_left(status_t, t)
-        echo = next((k for k in range(i, len(status)) if status[k][1].instruction == text[:256]), None)
+    for (t, text), echo in zip(messages, echo_indices(status, messages)):
         events.append((t if echo is None else status_t[echo], text))
         echoes.add(echo)
     previous, from_status = "", set()
@@ -104,6 +102,30 @@ def instructions_taken(status: list[tuple[float, Any]], messages: list[tuple[flo
         if "rejected" not in msg.message:  # a rejected instruction's echo: the old one stays
             previous = text
     return sorted(events), from_status
+
+
+def echo_indices(status: list[tuple[float, Any]], messages: list[tuple[float, str]]) -> list[int | None]:
+    """For each /causeway/instruction message, the index of the node's echo in ``status``: the
+    first status at or after it showing its text (None if none does)."""
+    status_t = [t for t, _ in status]
+    return [next((k for k in range(bisect.bisect_left(status_t, t), len(status))
+                  if status[k][1].instruction == text[:256]), None) for t, text in messages]
+
+
+def missed_echoes(status: list[tuple[float, Any]], messages: list[tuple[float, str]], motion_times: list[float],
+                  lag_s: float) -> list[tuple[float, str, int]]:
+    """(time, text, commands) of each instruction message whose echo the bag lacks: the node
+    publishes the echo in the instruction's own callback, before it can decode a chunk for it, so
+    motion commands logged more than ``lag_s`` (the recorder's lag) after the message and before
+    the first status showing its text mean that status is a later one, not the echo."""
+    out = []
+    for (t, text), echo in zip(messages, echo_indices(status, messages)):
+        if echo is None:
+            continue
+        n = bisect.bisect_left(motion_times, status[echo][0]) - bisect.bisect_right(motion_times, t + lag_s)
+        if n > 0:
+            out.append((t, text, n))
+    return out
 
 
 def nearest(times: list[float], t: float, within: float) -> int | None:

@@ -41,6 +41,21 @@ def test_tick_grid_takes_a_late_command_as_its_own_tick_and_fills_only_silent_ti
     assert filled[2:] == pytest.approx([grid[i] for i in sorted(silent)], abs=0.005)
 
 
+def test_an_instruction_whose_echo_the_recorder_missed_is_named():
+    """The node echoes an instruction before it can command for it; commands logged between the
+    message and the first status showing it mean that status is not the echo."""
+    from causeway_ros.bag.timeline import missed_echoes
+
+    messages = [(1.0, "press the button")]
+    echoed = [(1.004, _status(0)), (1.5, _status(1))]
+    late = [(1.5, _status(1))]  # the recorder's status subscription matched after the first commands
+    commands = [1.21, 1.31, 1.41, 1.51]
+    assert missed_echoes(echoed, messages, commands, lag_s=0.2) == []
+    assert missed_echoes(late, messages, commands, lag_s=0.2) == [(1.0, "press the button", 3)]
+    assert missed_echoes(late, messages, [1.15, 1.51], lag_s=0.2) == []  # within the recorder's lag
+    assert missed_echoes([(0.5, _status(0, instruction="put the bowl on the plate"))], messages, commands, 0.2) == []
+
+
 def _status(chunk_index, latency=0.0, o2c=0.0, instruction="press the button", message="", mode="causeway"):
     return SimpleNamespace(chunk_index=chunk_index, decode_latency=latency, observation_to_command=o2c,
                            instruction=instruction, message=message, mode=mode, phase="PREPOINT")
