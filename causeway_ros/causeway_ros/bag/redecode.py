@@ -14,7 +14,8 @@ time; sim time under ``use_sim_time``). :class:`_OfflineNode` does what ``Policy
   inference thread wakes then, so with that tick's schedule step), from the observation the node
   stamped (``observation_to_command`` in /causeway/status, after the chunk's first command);
   swapped in at the first status with its ``chunk_index``, skipping the actions the node
-  reports it skipped (``skipped_actions``: their time had passed). Without status, swapped in at once (modelled timing).
+  reports it skipped (``skipped_actions``: their time had passed). Without status, swapped in
+  at once (modelled timing).
 * **Noise**: chunk n after an instruction is decoded with ``chunk_seed(noise_seed, n)``, as the
   node does (policy_node.py), so the same checkpoint and code re-decode the same chunk.
 * **Instructions**: at the node's echo of /causeway/instruction in its status; one only the
