@@ -94,6 +94,7 @@ class DivergenceReport:
     tolerance_rad: float
     gripper_tolerance: float
     failures: list[str] = field(default_factory=list)
+    input_gaps: int = 0  # recorded motion commands at whose tick the bag's inputs are stale
 
     @classmethod
     def build(cls, ticks: TickComparison, tolerance_rad: float, gripper_tolerance: float, **fields) -> "DivergenceReport":
@@ -111,6 +112,10 @@ class DivergenceReport:
         if report.gripper_diverging > ALLOWED_SHARE * len(ticks.gripper_errors):
             report.failures.append(f"{report.gripper_diverging} of {len(ticks.gripper_errors)} gripper commands "
                                    f"differ by more than {gripper_tolerance:g} (allowed {ALLOWED_SHARE:.0%})")
+        if report.failures and report.input_gaps:
+            report.failures.append(f"the bag lacks inputs the node had at {report.input_gaps} ticks it commanded "
+                                   "(the recorder dropped best-effort sensor messages: an overloaded machine?), "
+                                   "so part of the divergence is the bag's, not the policy's")
         return report
 
     @property

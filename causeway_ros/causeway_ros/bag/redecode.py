@@ -229,6 +229,7 @@ class _OfflineNode:
         self.chunks = 0
         self.plan_errors: list[str] = []
         self.swaps_settled = 0  # chunks whose decode or swap order the recorded commands settled
+        self.input_gaps = 0  # ticks that sent a motion command but whose inputs are stale in the bag
         self.tick_reads = [0] * TICK_JOINT_CANDIDATES  # ticks that read the newest joint state, the one before
 
     @staticmethod
@@ -314,6 +315,7 @@ class _OfflineNode:
         """PolicyNode._control_tick: ("cmd", q, closure), ("hold", cause) or None (nothing sent)."""
         obs, cause = self.snapshot(t, images=False, joint=self._tick_joint(t, recorded_q))
         if obs is None:
+            self.input_gaps += recorded_q is not None  # the node had fresh inputs here; the bag has not
             return self._hold(cause)
         try:
             self.ctl.observe(obs)
@@ -467,7 +469,7 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
         same_checkpoint=(file_sha256(policy) == recorded_sha) if recorded_sha else None,
         parameters={k: params[k] for k in ("method", "gain_profile", "control_rate_hz", "n_action_steps",
                                            "noise_seed", "cameras")},
-        chunk_timing="status" if rec.status else "modelled", topic_counts=counts,
+        chunk_timing="status" if rec.status else "modelled", topic_counts=counts, input_gaps=node.input_gaps,
         chunks={"recorded": len(agreement["swaps"]) if rec.status else None, "redecoded": node.chunks,
                 "plan_errors": len(node.plan_errors), "plan_error_examples": node.plan_errors[:3],
                 "compared": agreement["compared"], "phase_agree": agreement["phase"],

@@ -103,7 +103,7 @@ def test_instructions_at_the_nodes_echo_and_from_the_status_alone():
     assert from_status == {1.0}
 
 
-def _report(errors, unmatched=0, grip=None, tol=1e-3):
+def _report(errors, unmatched=0, grip=None, tol=1e-3, input_gaps=0):
     from causeway_ros.bag.divergence import DivergenceReport, TickComparison
 
     ticks = TickComparison()
@@ -114,7 +114,14 @@ def _report(errors, unmatched=0, grip=None, tol=1e-3):
         ticks.add(np.zeros(6), ("hold", "workspace"), None)
     return DivergenceReport.build(ticks, tol, 1e-3, bag="b", policy="p", recorded_policy="", same_checkpoint=None,
                                   parameters={}, chunk_timing="status", topic_counts={},
-                                  chunks={"recorded": 0, "redecoded": 0, "plan_errors": 0})
+                                  chunks={"recorded": 0, "redecoded": 0, "plan_errors": 0}, input_gaps=input_gaps)
+
+
+def test_a_failing_report_says_when_the_bag_lacks_inputs_the_node_had():
+    gappy = _report([0.0] * 10 + [0.03] * 5, input_gaps=3)
+    assert not gappy.passed and "the bag lacks inputs the node had at 3 ticks" in gappy.summary()
+    assert _report([0.0] * 40, input_gaps=3).passed  # a hint to a failure, not a failure of its own
+    assert not any("lacks inputs" in f for f in _report([0.0] * 10 + [0.03] * 5).failures)
 
 
 def test_report_passes_at_most_five_percent_of_diverging_commands():
