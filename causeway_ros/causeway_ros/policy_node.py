@@ -93,7 +93,6 @@ class _ChunkCursor:
     chunk: np.ndarray  # (H, 7)
     index: int  # next action to execute
     skipped: int  # actions skipped at the swap-in: their time had passed (reported in the status)
-    executed: int  # actions of this chunk executed so far
     plan: object  # causeway_core.controller.Plan
     first_command_latency: float | None = None  # obs stamp -> first command of this chunk [s]
 
@@ -302,8 +301,7 @@ class PolicyNode(Node):
             return
         action = cursor.chunk[cursor.index]
         cursor.index += 1
-        cursor.executed += 1
-        if cursor.executed >= self.n_action_steps:
+        if cursor.index - cursor.skipped >= self.n_action_steps:  # actions of this chunk executed
             self._request_plan()
         try:
             q_target, closure, converged = self.controller.joint_target(obs.joint_positions, action)
@@ -374,7 +372,7 @@ class PolicyNode(Node):
                 self._plan_pending = False
                 if serial != self._plan_serial:
                     continue  # an instruction arrived while decoding: this chunk is for the old one
-                self._cursor = _ChunkCursor(plan.chunk, skip, skip, 0, plan)
+                self._cursor = _ChunkCursor(plan.chunk, skip, skip, plan)
                 self._chunks += 1
                 self._chunks_since_instruction += 1
             self._publish_status(plan=plan)

@@ -37,7 +37,6 @@ ARM = "/xarm6_traj_controller/joint_trajectory"
 INPUTS = ("/joint_states", "/camera/front/image_raw", "/camera/wrist/image_raw", "/causeway/objects",
           "/causeway/instruction")
 SAME_RAD = 1e-6  # two commands are the same command (float round-off between processes: ~1e-12)
-DT = 0.1  # s, control period of hardware_config/config/policy_node.yaml
 N_ACTIONS = 8  # actions executed per chunk (n_action_steps there)
 
 pytestmark = [pytest.mark.ros, pytest.mark.models]
@@ -310,16 +309,16 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
 
+    from causeway_msgs.msg import Status
     from causeway_ros.bag.reader import iter_messages, resolve_files
 
     bag, env, bundle = session
-    from causeway_msgs.msg import Status
-
+    files = resolve_files(bag)
     recorded = [(m.log_time_ns * 1e-9, np.array(msg.points[-1].positions))
-                for m in iter_messages(resolve_files(bag), [ARM])
+                for m in iter_messages(files, [ARM])
                 if (msg := deserialize_message(m.data, JointTrajectory)).points]
     most_skipped = max(deserialize_message(m.data, Status).skipped_actions
-                       for m in iter_messages(resolve_files(bag), ["/causeway/status"]))
+                       for m in iter_messages(files, ["/causeway/status"]))
     node = _start_node(bundle, env, tmp_path / "fresh_node.log")
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
         monkeypatch.setenv(key, env[key])

@@ -200,7 +200,7 @@ def node_parameters(files, overrides: dict[str, Any]) -> tuple[dict[str, Any], s
 class _Cursor:  # PolicyNode._ChunkCursor
     chunk: np.ndarray
     index: int
-    executed: int
+    skipped: int
 
 
 class _OfflineNode:
@@ -329,8 +329,7 @@ class _OfflineNode:
             return self._hold("bad_chunk") if cursor is not None else None
         action = cursor.chunk[cursor.index]
         cursor.index += 1
-        cursor.executed += 1
-        if cursor.executed >= self.n_action_steps:
+        if cursor.index - cursor.skipped >= self.n_action_steps:  # actions of this chunk executed
             self._request()
         try:
             q_target, closure, _ = self.ctl.joint_target(obs.joint_positions, action)
@@ -411,7 +410,7 @@ class _OfflineNode:
 
     def swap(self, plan, t: float, skip: int) -> None:
         """PolicyNode swaps ``plan`` in at t, its first ``skip`` actions skipped."""
-        self.cursor = _Cursor(plan.chunk, skip, 0)
+        self.cursor = _Cursor(plan.chunk, skip, skip)
         self.chunks += 1
         self.chunk_number += 1
         self.pending = self.requested = False
