@@ -83,7 +83,7 @@ def _moves(arm_cmds) -> list[tuple[float, np.ndarray]]:
 
 @pytest.fixture(scope="module")
 def session(dev_bundle, tmp_path_factory):
-    """Record ~6 s of the node commanding after the instruction: (bag, isolated env, bundle)."""
+    """Record 48 commands of the node after the instruction (~6 s): (bag, isolated env, bundle)."""
     if not POLICY_NODE.is_file():
         pytest.skip("policy_node is not installed (scripts/build_ws.sh)")
     tmp = tmp_path_factory.mktemp("session")
@@ -108,11 +108,14 @@ def session(dev_bundle, tmp_path_factory):
         # of the instruction cannot place its chunks.
         recorder_log = lambda: (tmp / "recorder.log").read_text()  # noqa: E731
         assert robot.spin_until(lambda: "first message on /causeway/status" in recorder_log(), 60), recorder_log()
+        # ... and its subscription to the instruction is matched to this publisher (CI once
+        # recorded no /causeway/instruction at all: the message went out before the match).
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() >= 2, 60), recorder_log()
         robot.spin_for(1.0)
         robot.instruct(INSTRUCTION)
         assert robot.spin_until(lambda: _moves(robot.arm_cmds), 60), log()
-        robot.spin_for(5.0)
-        assert len(_moves(robot.arm_cmds)) >= 40, log()
+        # ~5 s of commands at 10 Hz; longer when decodes outrun the chunks (a loaded CPU holds between them)
+        assert robot.spin_until(lambda: len(_moves(robot.arm_cmds)) >= 48, 60), log()
     finally:
         robot.close()
         _stop(node)
@@ -123,19 +126,22 @@ def session(dev_bundle, tmp_path_factory):
     yield bag, env, dev_bundle
 
 
-def _without_status(bag: Path, out: Path, before_ns: float = math.inf) -> Path:
-    """The bag without the /causeway/status messages logged before ``before_ns`` (all by default)."""
+def _without(bag: Path, out: Path, topics: tuple[str, ...], from_ns: float = -math.inf,
+             before_ns: float = math.inf) -> Path:
+    """The bag without the messages on ``topics`` logged in [from_ns, before_ns) (all by default;
+    a topic left with none is not declared either)."""
     from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
     from causeway_ros.bag.writer import BagWriter, TopicInfo
 
     files = resolve_files(bag)
+    dropped = lambda m: m.topic in topics and from_ns <= m.log_time_ns < before_ns  # noqa: E731
+    kept = [m for m in iter_messages(files) if not dropped(m)]
     writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
     for topic in bag_topics(files).values():
-        if topic.name != "/causeway/status" or before_ns < math.inf:
+        if any(m.topic == topic.name for m in kept):
             writer.add_topic(TopicInfo(topic.name, topic.type, topic.offered_qos_profiles))
-    for m in iter_messages(files):
-        if m.topic != "/causeway/status" or m.log_time_ns >= before_ns:
-            writer.write(m.topic, m.data, m.log_time_ns)
+    for m in kept:
+        writer.write(m.topic, m.data, m.log_time_ns)
     writer.close()
     return out
 
@@ -179,12 +185,39 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
 
     # Without /causeway/status the chunk timing is modelled: a chunk is ready when asked for, so
     # the re-decode also commands on the ticks the node spent decoding.
-    modelled = redecode(_without_status(bag, tmp_path / "no_status"), RedecodeConfig(policy=bundle))
+    modelled = redecode(_without(bag, tmp_path / "no_status", ("/causeway/status",)), RedecodeConfig(policy=bundle))
     assert modelled.chunk_timing == "modelled", modelled.summary()
     # A chunk every N_ACTIONS commands, and one more if the last tick asked for one.
     assert 0 <= modelled.chunks["redecoded"] - math.ceil(modelled.commands["redecoded"] / N_ACTIONS) <= 1, \
         modelled.summary()
     assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
+
+
+@slow
+def test_redecode_keeps_the_nodes_verdict_where_the_recorder_lagged(session, tmp_path):
+    """A recorder starved of CPU logs sensor messages late or drops them, so at a tick or decode
+    the node found fresh the bag's newest frames can look stale. The recorded command (or the
+    status of the chunk) shows the node had fresh inputs: the re-decode uses the bag's newest and
+    counts the gap, rather than holding where the node did not. Here the camera frames of the
+    ~0.75 s before the second recorded chunk's decode are cut from the bag (the frames are
+    constant, so the older ones decode the same chunk)."""
+    from rclpy.serialization import deserialize_message
+
+    from causeway_msgs.msg import Status
+    from causeway_ros.bag.reader import iter_messages, resolve_files
+    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+
+    bag, _env, bundle = session
+    status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(resolve_files(bag),
+                                                                                         ["/causeway/status"])]
+    swaps = [(t, msg) for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
+    t_swap, msg = swaps[1]
+    decode_start = t_swap - msg.decode_latency * 1e9
+    cut = _without(bag, tmp_path / "frame_gap", ("/camera/front/image_raw", "/camera/wrist/image_raw"),
+                   from_ns=decode_start - 0.75e9, before_ns=decode_start + 0.02e9)
+    report = redecode(cut, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
+    assert report.passed, report.summary()
+    assert report.input_gaps >= 1 and report.chunks["plan_errors"] == 0, report.summary()
 
 
 @slow
@@ -210,7 +243,7 @@ def test_redecode_cli_json_exit_codes_and_bad_input(session, tmp_path, capsys):
     from causeway_ros.bag.reader import iter_messages, resolve_files
 
     first_command = min(m.log_time_ns for m in iter_messages(resolve_files(bag), [ARM]))
-    late = _without_status(bag, tmp_path / "late_status", before_ns=first_command + 1.0e9)
+    late = _without(bag, tmp_path / "late_status", ("/causeway/status",), before_ns=first_command + 1.0e9)
     assert main_replay([str(late), "--policy", str(bundle)]) == 2
     assert "the recorder missed the policy node's status when it took the instruction" in capsys.readouterr().err
 

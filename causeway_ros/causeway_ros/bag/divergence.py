@@ -94,7 +94,7 @@ class DivergenceReport:
     tolerance_rad: float
     gripper_tolerance: float
     failures: list[str] = field(default_factory=list)
-    input_gaps: int = 0  # recorded motion commands at whose tick the bag's inputs are stale
+    input_gaps: int = 0  # snapshots the node found fresh (it commanded or decoded) that look stale in the bag
 
     @classmethod
     def build(cls, ticks: TickComparison, tolerance_rad: float, gripper_tolerance: float, **fields) -> "DivergenceReport":
@@ -113,9 +113,10 @@ class DivergenceReport:
             report.failures.append(f"{report.gripper_diverging} of {len(ticks.gripper_errors)} gripper commands "
                                    f"differ by more than {gripper_tolerance:g} (allowed {ALLOWED_SHARE:.0%})")
         if report.failures and report.input_gaps:
-            report.failures.append(f"the bag lacks inputs the node had at {report.input_gaps} ticks it commanded "
-                                   "(the recorder dropped best-effort sensor messages: an overloaded machine?), "
-                                   "so part of the divergence is the bag's, not the policy's")
+            report.failures.append(f"at {report.input_gaps} ticks or decodes the node found its inputs fresh, the "
+                                   "bag's newest are older than the staleness limit (the recorder lagged or dropped "
+                                   "best-effort sensor messages: an overloaded machine?), so the re-decode may have "
+                                   "used older inputs than the node and part of the divergence is the bag's")
         return report
 
     @property

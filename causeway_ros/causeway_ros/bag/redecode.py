@@ -229,7 +229,7 @@ class _OfflineNode:
         self.chunks = 0
         self.plan_errors: list[str] = []
         self.swaps_settled = 0  # chunks whose decode or swap order the recorded commands settled
-        self.input_gaps = 0  # ticks that sent a motion command but whose inputs are stale in the bag
+        self.input_gaps = 0  # snapshots the node found fresh whose inputs look stale in the bag (snapshot)
         self.tick_reads = [0] * TICK_JOINT_CANDIDATES  # ticks that read the newest joint state, the one before
 
     @staticmethod
@@ -238,7 +238,7 @@ class _OfflineNode:
         return i if i >= 0 else None
 
     def snapshot(self, t: float, images: bool, joint_near: float | None = None, joint: int | None = None,
-                 frames_at_t: bool = False):
+                 frames_at_t: bool = False, fresh_in_node: bool = False):
         """PolicyNode._snapshot at t: (RobotObservation, None) or (None, hold cause).
 
         The newest inputs logged before t; one logged at exactly t counts as not yet received
@@ -246,7 +246,13 @@ class _OfflineNode:
         before that step's messages are handled; wall-clock bags have no ties). joint_near: the
         node's own stamp of this observation, so the joint state logged nearest to it and the
         other inputs as of then; joint: this joint state; frames_at_t: camera frames logged at
-        exactly t (the latest snapshot time) count as received."""
+        exactly t (the latest snapshot time) count as received.
+
+        fresh_in_node: the recording shows the node found its inputs fresh here (it sent a motion
+        command, or decoded the chunk a status reports). Staleness is judged on receive times, and
+        the recorder's differ from the node's by its lag (hundreds of ms on a loaded CPU), so the
+        node's verdict stands: the newest inputs are taken however old they look in the bag, and the
+        tick counts in ``input_gaps``."""
         from causeway_core.observation import RobotObservation
 
         rec = self.rec
@@ -259,15 +265,20 @@ class _OfflineNode:
             k = bisect.bisect_left(rec.joint_t, joint_near)
             j = min((i for i in (k - 1, k) if 0 <= i < len(rec.joint_t)),
                     key=lambda i: abs(rec.joint_t[i] - joint_near), default=None)
+        stale = None
         if j is None or t - rec.joint_t[j] > self.stale_joint_s:
-            return None, "stale_joint_states"
+            stale = "stale_joint_states"
         frames = {}
         for cam in self.cameras:
             k = self._before(self.image_t[cam], t, inclusive=frames_at_t)
             if k is None or t - self.image_t[cam][k] > self.stale_image_s:
-                return None, "stale_images"
-            if images:
+                stale = stale or "stale_images"
+            if images and k is not None:
                 frames[cam] = rec.image(cam, k)
+        if stale is not None:
+            if not fresh_in_node or j is None or len(frames) < len(self.cameras) * images:
+                return None, stale
+            self.input_gaps += 1
         o = self._before(rec.objects_t, t)
         objects = rec.objects[o] if o is not None else {}
         return RobotObservation(rec.joint_q[j], rec.joint_c[j], frames, objects, rec.joint_t[j]), None
@@ -313,9 +324,9 @@ class _OfflineNode:
 
     def tick(self, t: float, recorded_q: np.ndarray | None = None):
         """PolicyNode._control_tick: ("cmd", q, closure), ("hold", cause) or None (nothing sent)."""
-        obs, cause = self.snapshot(t, images=False, joint=self._tick_joint(t, recorded_q))
+        obs, cause = self.snapshot(t, images=False, joint=self._tick_joint(t, recorded_q),
+                                   fresh_in_node=recorded_q is not None)
         if obs is None:
-            self.input_gaps += recorded_q is not None  # the node had fresh inputs here; the bag has not
             return self._hold(cause)
         try:
             self.ctl.observe(obs)
@@ -341,10 +352,12 @@ class _OfflineNode:
         self.holding = None
         return ("cmd", np.asarray(verdict.command, dtype=float), float(closure))
 
-    def plans(self, t: float, joint_near: float | None = None) -> list:
+    def plans(self, t: float, joint_near: float | None = None, decoded_in_node: bool = False) -> list:
         """PolicyNode._inference_loop's decode at t ([]: the node would have had no chunk). Two
         candidates when a camera frame is logged on the snapshot's own /clock step (sim time):
-        the bag cannot say whether it had reached the node; :meth:`settle_swap` picks one."""
+        the bag cannot say whether it had reached the node; :meth:`settle_swap` picks one.
+        decoded_in_node: a status shows the node swapping in a chunk decoded from this snapshot,
+        so its inputs were fresh there (:meth:`snapshot`)."""
         from causeway_core.controller import PlanError, chunk_seed
 
         self.requested = False
@@ -355,7 +368,8 @@ class _OfflineNode:
         tie = any(self._before(ts, t_obs) != self._before(ts, t_obs, inclusive=True) for ts in self.image_t.values())
         out = []
         for frames_at_t in (False, True) if tie else (False,):
-            obs, cause = self.snapshot(t, images=True, joint_near=joint_near, frames_at_t=frames_at_t)
+            obs, cause = self.snapshot(t, images=True, joint_near=joint_near, frames_at_t=frames_at_t,
+                                       fresh_in_node=decoded_in_node)
             if obs is None:
                 self.plan_errors.append(f"t={t:.3f} s: inputs stale ({cause})")
                 self.pending = False
@@ -538,7 +552,8 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 index += 1
             if index in settled and settled[index][1]:
                 continue  # swapped in before its tick, below
-            candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start))
+            candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start),
+                                             decoded_in_node=True)
             ready = []
             if candidates:  # (not asked for at a tick, e.g. ~/resume: decoded as of its start)
                 plan, _first, skip = settled.get(index) or node.settle_swap(candidates, payload, t, None,
@@ -559,7 +574,8 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
         if node.requested:
             if rec.status:
                 k = bisect.bisect_left(swap_t, t)
-                ready = node.plans(t, joint_near=swaps[k].stamp_for(t) if k < len(swaps) else None)
+                ready = node.plans(t, joint_near=swaps[k].stamp_for(t) if k < len(swaps) else None,
+                                   decoded_in_node=k < len(swaps))
             else:  # modelled timing: the chunk is ready at once
                 for plan in node.plans(t)[:1]:
                     node.swap(plan, t, node.modelled_skip(plan, t))

@@ -119,9 +119,9 @@ def _report(errors, unmatched=0, grip=None, tol=1e-3, input_gaps=0):
 
 def test_a_failing_report_says_when_the_bag_lacks_inputs_the_node_had():
     gappy = _report([0.0] * 10 + [0.03] * 5, input_gaps=3)
-    assert not gappy.passed and "the bag lacks inputs the node had at 3 ticks" in gappy.summary()
+    assert not gappy.passed and "at 3 ticks or decodes the node found its inputs fresh" in gappy.summary()
     assert _report([0.0] * 40, input_gaps=3).passed  # a hint to a failure, not a failure of its own
-    assert not any("lacks inputs" in f for f in _report([0.0] * 10 + [0.03] * 5).failures)
+    assert not any("found its inputs fresh" in f for f in _report([0.0] * 10 + [0.03] * 5).failures)
 
 
 def test_report_passes_at_most_five_percent_of_diverging_commands():
