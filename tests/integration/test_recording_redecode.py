@@ -193,6 +193,48 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
     assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
 
 
+def _moved(bag: Path, out: Path, topic: str, log_time_ns: int, to_ns: int) -> Path:
+    """The bag with the message on ``topic`` logged at ``log_time_ns`` logged at ``to_ns`` instead."""
+    from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
+    from causeway_ros.bag.writer import BagWriter, TopicInfo
+
+    files = resolve_files(bag)
+    writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
+    for info in bag_topics(files).values():
+        writer.add_topic(TopicInfo(info.name, info.type, info.offered_qos_profiles))
+    moved = lambda m: to_ns if m.topic == topic and m.log_time_ns == log_time_ns else m.log_time_ns  # noqa: E731
+    for m in sorted(iter_messages(files), key=moved):
+        writer.write(m.topic, m.data, moved(m))
+    writer.close()
+    return out
+
+
+@slow
+def test_redecode_settles_a_swap_logged_before_a_tick_that_ran_on_the_old_chunk(session, tmp_path):
+    """A tick reads the chunk cursor, then computes and publishes its command; on a loaded CPU the
+    inference thread can swap the next chunk in and publish its status in between, so the bag
+    logs the swap before a command made from the old chunk (CI, 2026-12-16: one chunk shifted by
+    an action, 10 of 48 commands diverged). Here the first status of a chunk is moved to 10 ms
+    before the recorded tick that preceded its swap: the recorded commands settle the order."""
+    from rclpy.serialization import deserialize_message
+
+    from causeway_msgs.msg import Status
+    from causeway_ros.bag.reader import iter_messages, resolve_files
+    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+
+    bag, _env, bundle = session
+    files = resolve_files(bag)
+    status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(files, ["/causeway/status"])]
+    swaps = [t for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
+    commands = [m.log_time_ns for m in iter_messages(files, [ARM])]
+    t_swap = swaps[2]
+    t_tick = max(t for t in commands if t < t_swap)
+    early = _moved(bag, tmp_path / "early_swap", "/causeway/status", t_swap, t_tick - 10_000_000)
+    report = redecode(early, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
+    assert report.passed, report.summary()
+    assert report.chunks["swaps_settled_by_commands"] >= 1, report.summary()
+
+
 @slow
 def test_redecode_keeps_the_nodes_verdict_where_the_recorder_lagged(session, tmp_path):
     """A recorder starved of CPU logs sensor messages late or drops them, so at a tick or decode

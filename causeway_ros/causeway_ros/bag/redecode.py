@@ -25,8 +25,9 @@ What the bag does not pin down is timing, never policy output, and is taken as w
 candidate reproduces the recorded commands: which of the newest two joint states a tick read
 (the command is logged after the tick read its inputs); under use_sim_time, where everything on
 one /clock step shares a log time, whether a camera frame of the decode's step had arrived;
-and whether a swap logged just after a tick (``SWAP_LAG_S``: the recorder's lag, or the same
-/clock step) came before it in the node. The report counts these (``swaps_settled_by_commands``,
+and whether a swap logged within ``SWAP_LAG_S`` of a tick, just after or just before it (the
+recorder's lag, the same /clock step, or a tick that read the cursor before the swap and
+published after it), came before it in the node. The report counts these (``swaps_settled_by_commands``,
 ``ticks_by_joint_state_read``). The skip at a swap is the node's own (status ``skipped_actions``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
@@ -400,9 +401,9 @@ class _OfflineNode:
     def settle_swap(self, plans: list, swap, t: float, this_q, next_tick) -> tuple[Any, bool, int]:
         """(plan, swapped in before the tick at t?, skip) for a chunk swapped in at t; the skip is
         the node's own (status ``skipped_actions``). The clock decides unless the bag cannot: two
-        candidate decodes (:meth:`plans`), a swap logged within ``SWAP_LAG_S`` after a recorded
-        tick (``this_q``: either came first in the node); then the recorded commands of this tick
-        and the next (``next_tick`` = (time, q)) decide. Counted in ``swaps_settled``."""
+        candidate decodes (:meth:`plans`), a swap logged within ``SWAP_LAG_S`` of a recorded tick,
+        after or before it (``this_q``: either came first in the node); then the recorded commands
+        of this tick and the next (``next_tick`` = (time, q)) decide. Counted in ``swaps_settled``."""
         tied = isinstance(this_q, np.ndarray)
         options = [(plan, first, min(int(swap.status.skipped_actions), len(plan.chunk) - 1)) for plan in plans
                    for first in ((False, True) if tied else (False,))]
@@ -530,8 +531,12 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             i += 1
         return (ticks[i][0], recorded_at[ticks[i][0]]) if i < len(ticks) else None
 
+    swapped: set[int] = set()
+    deferred: set[int] = set()  # swaps logged just before a recorded tick: settled at that tick
+
     def do_swap(plan, index: int, t: float, skip: int) -> None:
         swap = swaps[index]
+        swapped.add(index)
         node.swap(plan, t, skip)
         phase = node.ctl.phase()
         agreement["compared"] += 1
@@ -550,25 +555,36 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             index = bisect.bisect_left(swap_t, t)
             while swaps[index] is not payload:
                 index += 1
-            if index in settled and settled[index][1]:
+            if index in swapped:
                 continue  # swapped in before its tick, below
             candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start),
                                              decoded_in_node=True)
             ready = []
-            if candidates:  # (not asked for at a tick, e.g. ~/resume: decoded as of its start)
-                plan, _first, skip = settled.get(index) or node.settle_swap(candidates, payload, t, None,
-                                                                             next_recorded_tick(t))
-                do_swap(plan, index, t, skip)
+            if not candidates:  # (a chunk not asked for at a tick, e.g. ~/resume, is decoded as of its start)
+                continue
+            following = next_recorded_tick(t)
+            if (index not in settled and following is not None and isinstance(following[1], np.ndarray)
+                    and following[0] - t <= SWAP_LAG_S):
+                ready = candidates  # that tick may have read the cursor before the swap in the node
+                deferred.add(index)
+                continue
+            plan, _first, skip = settled.get(index) or node.settle_swap(candidates, payload, t, None, following)
+            do_swap(plan, index, t, skip)
         else:
             recorded_q = recorded_at[t] if payload else "none"
             motion = isinstance(recorded_q, np.ndarray)
             k = bisect.bisect_left(swap_t, t)
-            if ready and motion and k < len(swaps) and swap_t[k] - t <= SWAP_LAG_S and k not in settled:
+            late = k - 1 if k - 1 in deferred and k - 1 not in swapped else None  # logged before this tick
+            k = late if late is not None else k if k < len(swaps) and swap_t[k] - t <= SWAP_LAG_S else None
+            if ready and motion and k is not None and k not in settled:
                 settled[k] = node.settle_swap(ready, swaps[k], t, recorded_q, next_recorded_tick(t))
                 if settled[k][1]:
                     do_swap(settled[k][0], k, t, settled[k][2])
                     ready = []
             out = node.tick(t, recorded_q if motion else None)
+            if late is not None and late not in swapped:  # the node ran this tick on the old chunk, then swapped
+                do_swap(settled[late][0], late, t, settled[late][2])
+                ready = []
             g = nearest(grip_t, t, node.dt / 2) if motion else None
             comparison.add(recorded_q, out, rec.gripper[g][1] if g is not None else None)
         if node.requested:
