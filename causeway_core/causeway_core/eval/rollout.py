@@ -164,6 +164,37 @@ class ReachMonitor:
         return inside
 
 
+class GraspMonitor:
+    """How a grasp of B's object went (what a failed pick-and-place trial failed at): the first
+    step both finger pads touch o_B (``SimWorld.held_object``), the TCP height above o_B's frame
+    then (m; the expert's is ``bowl_grasp_dz`` / ``corn_grasp_dz`` below it), the steps held,
+    the highest lift of o_B above its height at the grasp (m) and the mean closure command while
+    held. Nothing for tasks without a grasp (button)."""
+
+    def __init__(self, ctx, task: str):
+        self.object = ctx.library[task].manipulated_object if ctx.library[task].has_grasp else None
+        self.grasp_step: int | None = None
+        self.grasp_tcp_height: float | None = None
+        self.object_z_at_grasp = 0.0
+        self.lift = 0.0
+        self.commands: list[float] = []
+
+    def update(self, world_obs: dict, command: float, step: int) -> None:
+        if self.object is None or world_obs["held"] != self.object:
+            return
+        z = float(world_obs["objects"][self.object][0][2])
+        if self.grasp_step is None:
+            self.grasp_step, self.object_z_at_grasp = step, z
+            self.grasp_tcp_height = float(world_obs["ee_position"][2]) - z
+        self.lift = max(self.lift, z - self.object_z_at_grasp)
+        self.commands.append(float(np.clip(command, 0.0, 1.0)))
+
+    def summary(self) -> dict[str, Any]:
+        return {"grasp_step": self.grasp_step, "grasp_tcp_height_m": self.grasp_tcp_height,
+                "held_steps": len(self.commands), "lift_m": self.lift,
+                "closure_command_held": float(np.mean(self.commands)) if self.commands else None}
+
+
 def switch_state_summary(ctx, controller, task_b: str, world) -> dict[str, Any]:
     """ξ^B at the switch: inside S_B(g)? failing components; F(s) (Eq. 3)."""
     from causeway_core.state import executable_set
@@ -209,15 +240,17 @@ def run_scratch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     world = ctx.world
     driver = start_bare(spec, ctx, spec.target)
     reach = ReachMonitor(ctx, spec.target)
+    grasp = GraspMonitor(ctx, spec.target)
     steps = 0
     success = world.success(spec.target)
     while steps < horizon and not success:
         wobs, _ = driver.step()
         reach.update(wobs, float(driver.last_action[6]), steps)
+        grasp.update(wobs, float(driver.last_action[6]), steps)
         steps += 1
         success = world.success(spec.target)
     return {"success": bool(success), "steps": steps, "reached": reach.reached_step is not None,
-            "reach_step": reach.reached_step, **_plan_stats(driver.stats, driver.write_norms),
+            "reach_step": reach.reached_step, **grasp.summary(), **_plan_stats(driver.stats, driver.write_norms),
             **_provenance(ctx, t0)}
 
 

@@ -110,6 +110,27 @@ def test_scratch_trial_runs_the_target_instruction_until_success(base_ctx):
     assert not still["success"] and still["steps"] == 20
 
 
+def test_scratch_trial_says_how_the_grasp_went(base_ctx):
+    """The expert's pick of the bowl: the pads close 7-11 mm below the bowl's centre, it carries
+    the bowl up to the carry height with the gripper commanded shut; a still hand grasps nothing."""
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+    from sim_bridge.expert import ExpertConfig
+
+    spec = TrialSpec("scratch", "test", "bare", None, "plate", "scratch", 0, 0)
+    res = run_trial(spec, _ctx(base_ctx, ExpertPolicy(base_ctx.world, base_ctx.library), target_horizon=250))
+    assert res["success"], res
+    assert 30 < res["grasp_step"] < res["steps"] and res["held_steps"] > 30
+    assert res["grasp_tcp_height_m"] == pytest.approx(ExpertConfig.bowl_grasp_dz, abs=0.006)  # its goal, within reach_tol
+    assert res["lift_m"] > 0.1 and res["closure_command_held"] > 0.95
+
+    still = run_trial(spec, _ctx(base_ctx, StillPolicy(), target_horizon=20))
+    assert still["grasp_step"] is None and still["held_steps"] == 0 and still["closure_command_held"] is None
+    button = run_trial(TrialSpec("scratch", "test", "bare", None, "button", "scratch", 0, 0),
+                       _ctx(base_ctx, ExpertPolicy(base_ctx.world, base_ctx.library), target_horizon=200))
+    assert button["grasp_step"] is None and button["lift_m"] == 0.0
+
+
 def test_done_timing_switches_when_a_completes_or_at_the_source_horizon(base_ctx):
     from causeway_core.eval.rollout import run_trial
     from causeway_core.eval.trials import TrialSpec
