@@ -34,6 +34,7 @@ PARAMS = REPO / "hardware_config" / "config" / "policy_node.yaml"
 INSTRUCTION = "press the button"
 HAND_ABOVE_PLATE = (0.27, 0.30, 0.15)  # m, link_base: outside the button's S_B(g)
 ARM = "/xarm6_traj_controller/joint_trajectory"
+GRIPPER = "/xarm_gripper_traj_controller/joint_trajectory"
 INPUTS = ("/joint_states", "/camera/front/image_raw", "/camera/wrist/image_raw", "/causeway/objects",
           "/causeway/instruction")
 SAME_RAD = 1e-6  # two commands are the same command (float round-off between processes: ~1e-12)
@@ -193,8 +194,9 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
     assert modelled.commands["matched"] >= c["recorded"] - 2, modelled.summary()
 
 
-def _moved(bag: Path, out: Path, topic: str, log_time_ns: int, to_ns: int) -> Path:
-    """The bag with the message on ``topic`` logged at ``log_time_ns`` logged at ``to_ns`` instead."""
+def _retimed(bag: Path, out: Path, retime: dict[tuple[str, int], int | None]) -> Path:
+    """The bag with the message (topic, log time) of each ``retime`` key logged at its value instead
+    (None: dropped)."""
     from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
     from causeway_ros.bag.writer import BagWriter, TopicInfo
 
@@ -202,11 +204,22 @@ def _moved(bag: Path, out: Path, topic: str, log_time_ns: int, to_ns: int) -> Pa
     writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
     for info in bag_topics(files).values():
         writer.add_topic(TopicInfo(info.name, info.type, info.offered_qos_profiles))
-    moved = lambda m: to_ns if m.topic == topic and m.log_time_ns == log_time_ns else m.log_time_ns  # noqa: E731
-    for m in sorted(iter_messages(files), key=moved):
-        writer.write(m.topic, m.data, moved(m))
+    timed = [(retime.get((m.topic, m.log_time_ns), m.log_time_ns), m) for m in iter_messages(files)]
+    for t, m in sorted(((t, m) for t, m in timed if t is not None), key=lambda item: item[0]):
+        writer.write(m.topic, m.data, t)
     writer.close()
     return out
+
+
+def _swap_times(files) -> list[int]:
+    """Log times of the first status of every chunk after the first."""
+    from rclpy.serialization import deserialize_message
+
+    from causeway_msgs.msg import Status
+    from causeway_ros.bag.reader import iter_messages
+
+    status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(files, ["/causeway/status"])]
+    return [t for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
 
 
 @slow
@@ -216,23 +229,44 @@ def test_redecode_settles_a_swap_logged_before_a_tick_that_ran_on_the_old_chunk(
     logs the swap before a command made from the old chunk (CI, 2026-12-16: one chunk shifted by
     an action, 10 of 48 commands diverged). Here the first status of a chunk is moved to 10 ms
     before the recorded tick that preceded its swap: the recorded commands settle the order."""
-    from rclpy.serialization import deserialize_message
-
-    from causeway_msgs.msg import Status
     from causeway_ros.bag.reader import iter_messages, resolve_files
     from causeway_ros.bag.redecode import RedecodeConfig, redecode
 
     bag, _env, bundle = session
     files = resolve_files(bag)
-    status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(files, ["/causeway/status"])]
-    swaps = [t for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
-    commands = [m.log_time_ns for m in iter_messages(files, [ARM])]
-    t_swap = swaps[2]
-    t_tick = max(t for t in commands if t < t_swap)
-    early = _moved(bag, tmp_path / "early_swap", "/causeway/status", t_swap, t_tick - 10_000_000)
+    t_swap = _swap_times(files)[2]
+    t_tick = max(m.log_time_ns for m in iter_messages(files, [ARM]) if m.log_time_ns < t_swap)
+    early = _retimed(bag, tmp_path / "early_swap", {("/causeway/status", t_swap): t_tick - 10_000_000})
     report = redecode(early, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
     assert report.passed, report.summary()
     assert report.chunks["swaps_settled_by_commands"] >= 1, report.summary()
+
+
+@slow
+def test_redecode_skips_a_tick_the_nodes_timer_did_not_run(session, tmp_path):
+    """An rclpy timer delayed past its next period (a starved executor) skips that tick: no
+    command, no schedule step, the chunk's next action one tick later. Made here from the
+    recording: the second command after a swap is dropped and every later command of that chunk
+    comes one tick later (the last one before the next swap is never sent). The silent slot is
+    not a tick of the re-decode, so its commands stay the recorded ones."""
+    from causeway_ros.bag.reader import iter_messages, resolve_files
+    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+
+    bag, _env, bundle = session
+    files = resolve_files(bag)
+    swaps = _swap_times(files)
+    grip = [m.log_time_ns for m in iter_messages(files, [GRIPPER])]
+    chunk = [m.log_time_ns for m in iter_messages(files, [ARM]) if swaps[1] < m.log_time_ns < swaps[2]]
+    assert len(chunk) >= 5, chunk
+    retime: dict[tuple[str, int], int | None] = {}
+    for topic, times in ((ARM, chunk), (GRIPPER, [min(grip, key=lambda g: abs(g - t)) for t in chunk])):
+        retime[(topic, times[-1])] = None  # the action the node had no tick left for
+        for earlier, later in zip(times[1:-1], times[2:]):
+            retime[(topic, earlier)] = later
+    skipped = _retimed(bag, tmp_path / "timer_skip", retime)
+    report = redecode(skipped, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
+    assert report.passed, report.summary()
+    assert report.chunks["ticks_the_node_skipped"] >= 1 and report.commands["redecoded_only"] == 0, report.summary()
 
 
 @slow

@@ -9,7 +9,8 @@ time; sim time under ``use_sim_time``). :class:`_OfflineNode` does what ``Policy
 
 * **Ticks** (``_control_tick``): at the log time of every recorded arm message (a motion command
   or a hold), and on a ``1/control_rate_hz`` grid phase-locked to them where the node sent
-  nothing (those ticks still step the schedule: N_γ, N_d count ticks).
+  nothing (those ticks still step the schedule: N_γ, N_d count ticks), except a silent slot
+  where the node had an action to send: its timer skipped that tick (``would_command``).
 * **Chunks** (``_inference_loop``): decoded right after the tick that asks for one (the node's
   inference thread wakes then, so with that tick's schedule step), from the observation the node
   stamped (``observation_to_command`` in /causeway/status, after the chunk's first command);
@@ -232,6 +233,7 @@ class _OfflineNode:
         self.swaps_settled = 0  # chunks whose decode or swap order the recorded commands settled
         self.input_gaps = 0  # snapshots the node found fresh whose inputs look stale in the bag (snapshot)
         self.tick_reads = [0] * TICK_JOINT_CANDIDATES  # ticks that read the newest joint state, the one before
+        self.timer_skips = 0  # silent grid slots where the node had an action to send (see would_command)
 
     @staticmethod
     def _before(times: list[float], t: float, inclusive: bool = False) -> int | None:
@@ -322,6 +324,15 @@ class _OfflineNode:
         best = min(candidates, key=lambda i: self._command_error(rec.joint_q[i], action, recorded_q))
         self.tick_reads[last - best] += 1
         return best
+
+    def would_command(self) -> bool:
+        """A tick now would send something: an action of the chunk in use, or a new hold. The node
+        stays silent at a tick only before its first chunk or while it holds for an unchanged
+        cause, so a silent grid slot where this is true is a tick the node's timer did not run
+        (an rclpy timer delayed past its next period skips it on a starved CPU), and is skipped."""
+        cursor = self.cursor
+        return (self.ctl.instruction is not None and self.holding is None and cursor is not None
+                and cursor.index < len(cursor.chunk))
 
     def tick(self, t: float, recorded_q: np.ndarray | None = None):
         """PolicyNode._control_tick: ("cmd", q, closure), ("hold", cause) or None (nothing sent)."""
@@ -488,7 +499,7 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
                 "plan_errors": len(node.plan_errors), "plan_error_examples": node.plan_errors[:3],
                 "compared": agreement["compared"], "phase_agree": agreement["phase"],
                 "mode_compared": agreement["mode_compared"], "mode_agree": agreement["mode"], "swaps_settled_by_commands": node.swaps_settled,
-                "ticks_by_joint_state_read": node.tick_reads})
+                "ticks_by_joint_state_read": node.tick_reads, "ticks_the_node_skipped": node.timer_skips})
 
 
 def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str, Any]]:
@@ -581,6 +592,9 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 if settled[k][1]:
                     do_swap(settled[k][0], k, t, settled[k][2])
                     ready = []
+            if not payload and node.would_command():
+                node.timer_skips += 1
+                continue
             out = node.tick(t, recorded_q if motion else None)
             if late is not None and late not in swapped:  # the node ran this tick on the old chunk, then swapped
                 do_swap(settled[late][0], late, t, settled[late][2])
