@@ -195,6 +195,30 @@ def test_wilson_known_values():
     assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
 
 
+def test_grasp_table_groups_scratch_trials_by_outcome_and_takes_medians_over_the_grasped():
+    from causeway_core.eval.report import grasp_markdown, grasp_rows
+
+    def rec(task, success, grasp_step=40, height=-0.007, held=80, lift=0.17, closure=1.0, policy="flow"):
+        res = {"success": success, "steps": 120, "grasp_step": grasp_step, "grasp_tcp_height_m": height,
+               "held_steps": held, "lift_m": lift, "closure_command_held": closure}
+        return {"spec": {"kind": "scratch", "policy": policy, "target": task}, "result": res}
+
+    records = [rec("plate", True), rec("plate", True, height=-0.009),
+               rec("plate", False, height=0.004, held=20, lift=0.05, closure=0.4),
+               rec("plate", False, height=0.002, held=30, lift=0.07, closure=0.6),
+               rec("plate", False, grasp_step=None, held=0, lift=0.0, closure=None),  # never grasped
+               rec("button", True, grasp_step=None),  # no grasp task
+               {"spec": {"kind": "scratch", "policy": "flow", "target": "shelf"}, "result": {"success": False}}]
+    rows = {(r["task"], r["outcome"]): r for r in grasp_rows(records)}
+    assert set(rows) == {("plate", "success"), ("plate", "failure")}  # the record without grasp fields is left out
+    ok, bad = rows[("plate", "success")], rows[("plate", "failure")]
+    assert (ok["n"], ok["grasped"]) == (2, 2) and ok["grasp_tcp_height_mm"] == pytest.approx(-8.0)
+    assert (bad["n"], bad["grasped"]) == (3, 2)
+    assert bad["grasp_tcp_height_mm"] == pytest.approx(3.0) and bad["held_steps"] == 25
+    assert bad["lift_mm"] == pytest.approx(60.0) and bad["closure_command_held"] == pytest.approx(0.5)
+    assert "| flow | plate | failure | 3 | 2 | 3.0 | 25 | 60 | 0.50 |" in grasp_markdown(list(rows.values()))
+
+
 def test_eval_config_rejects_unknown_method():
     from causeway_core.config import ConfigError
     from causeway_core.eval.config import eval_config_from_mapping

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import statistics
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -78,6 +79,39 @@ def scratch_markdown(acc: dict, tasks: list[str]) -> str:
              "| Policy | " + " | ".join(tasks) + " |\n|---|" + "---|" * len(tasks) + "\n"]
     for p in policies:
         lines.append(f"| {p} | " + " | ".join(_cell(*acc.get((p, t), (0, 0))) for t in tasks) + " |\n")
+    return "".join(lines)
+
+
+def grasp_rows(records: list[dict]) -> list[dict]:
+    """Per (policy, task, outcome) of the from-scratch pick-and-place trials that report their
+    grasp (rollout.GraspMonitor): trials, grasped, and the medians over the grasped of the TCP
+    height above the object's centre at the grasp (mm), steps held, lift (mm) and closure command
+    while held."""
+    groups: dict[tuple[str, str, bool], list[dict]] = defaultdict(list)
+    for s, res in _ok(records, "scratch"):
+        if "grasp_step" in res and s["target"] != "button":
+            groups[(s["policy"], s["target"], bool(res["success"]))].append(res)
+    rows = []
+    for (policy, task, success), rs in sorted(groups.items()):
+        held = [r for r in rs if r["grasp_step"] is not None]
+        med = lambda key, scale=1.0: statistics.median(scale * r[key] for r in held) if held else math.nan  # noqa: E731
+        rows.append({"policy": policy, "task": task, "outcome": "success" if success else "failure", "n": len(rs),
+                     "grasped": len(held), "grasp_tcp_height_mm": med("grasp_tcp_height_m", 1000.0),
+                     "held_steps": med("held_steps"), "lift_mm": med("lift_m", 1000.0),
+                     "closure_command_held": med("closure_command_held")})
+    return rows
+
+
+def grasp_markdown(rows: list[dict]) -> str:
+    lines = ["### Grasps of the from-scratch pick-and-place trials\n\n",
+             "Medians over the trials that grasped (both finger pads on the object): TCP height above the "
+             "object's centre at the first grasp, steps held, lift of the object, closure command while held.\n\n",
+             "| policy | task | outcome | n | grasped | TCP height (mm) | held steps | lift (mm) | closure cmd |\n",
+             "|---|---|---|---|---|---|---|---|---|\n"]
+    for r in rows:
+        lines.append(f"| {r['policy']} | {r['task']} | {r['outcome']} | {r['n']} | {r['grasped']} | "
+                     f"{r['grasp_tcp_height_mm']:.1f} | {r['held_steps']:.0f} | {r['lift_mm']:.0f} | "
+                     f"{r['closure_command_held']:.2f} |\n")
     return "".join(lines)
 
 
@@ -385,6 +419,9 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
     if scratch:
         md.append("\n" + scratch_markdown(scratch, list(library)))
         write_scratch_csv(scratch, out / f"{name}_scratch.csv")
+    grasps = grasp_rows(records)
+    if grasps:
+        md.append("\n" + grasp_markdown(grasps))
     islands = islands_rows(records, library, scratch)
     for policy in sorted({r["policy"] for r in islands}):
         md.append("\n" + islands_markdown(islands, policy))
