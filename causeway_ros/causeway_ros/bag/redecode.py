@@ -596,7 +596,7 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 node.timer_skips += 1
                 continue
             out = node.tick(t, recorded_q if motion else None)
-            if late is not None and late not in swapped:  # the node ran this tick on the old chunk, then swapped
+            if late in settled and late not in swapped:  # the node ran this tick on the old chunk, then swapped
                 do_swap(settled[late][0], late, t, settled[late][2])
                 ready = []
             g = nearest(grip_t, t, node.dt / 2) if motion else None
