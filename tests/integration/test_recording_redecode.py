@@ -246,9 +246,9 @@ def test_redecode_settles_a_swap_logged_before_a_tick_that_ran_on_the_old_chunk(
 def test_redecode_skips_a_tick_the_nodes_timer_did_not_run(session, tmp_path):
     """An rclpy timer delayed past its next period (a starved executor) skips that tick: no
     command, no schedule step, the chunk's next action one tick later. Made here from the
-    recording: the second command after a swap is dropped and every later command of that chunk
-    comes one tick later (the last one before the next swap is never sent). The silent slot is
-    not a tick of the re-decode, so its commands stay the recorded ones."""
+    recording: the slot of the second command after a swap is left silent, and that command and
+    every later one of its chunk come one tick later (the last one before the next swap is never
+    sent). The silent slot is not a tick of the re-decode, so its commands stay the recorded ones."""
     from causeway_ros.bag.reader import iter_messages, resolve_files
     from causeway_ros.bag.redecode import RedecodeConfig, redecode
 
