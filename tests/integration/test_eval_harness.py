@@ -197,6 +197,7 @@ def test_wilson_known_values():
 
 def test_grasp_table_groups_scratch_trials_by_outcome_and_takes_medians_over_the_grasped():
     from causeway_core.eval.report import grasp_markdown, grasp_rows
+    from causeway_core.tasks import load_task_library
 
     def rec(task, success, grasp_step=40, height=-0.007, held=80, lift=0.17, closure=1.0, policy="flow"):
         res = {"success": success, "steps": 120, "grasp_step": grasp_step, "grasp_tcp_height_m": height,
@@ -209,7 +210,7 @@ def test_grasp_table_groups_scratch_trials_by_outcome_and_takes_medians_over_the
                rec("plate", False, grasp_step=None, held=0, lift=0.0, closure=None),  # never grasped
                rec("button", True, grasp_step=None),  # no grasp task
                {"spec": {"kind": "scratch", "policy": "flow", "target": "shelf"}, "result": {"success": False}}]
-    rows = {(r["task"], r["outcome"]): r for r in grasp_rows(records)}
+    rows = {(r["task"], r["outcome"]): r for r in grasp_rows(records, load_task_library())}
     assert set(rows) == {("plate", "success"), ("plate", "failure")}  # the record without grasp fields is left out
     ok, bad = rows[("plate", "success")], rows[("plate", "failure")]
     assert (ok["n"], ok["grasped"]) == (2, 2) and ok["grasp_tcp_height_mm"] == pytest.approx(-8.0)

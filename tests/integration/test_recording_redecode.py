@@ -127,24 +127,29 @@ def session(dev_bundle, tmp_path_factory):
     yield bag, env, dev_bundle
 
 
-def _without(bag: Path, out: Path, topics: tuple[str, ...], from_ns: float = -math.inf,
-             before_ns: float = math.inf) -> Path:
-    """The bag without the messages on ``topics`` logged in [from_ns, before_ns) (all by default;
-    a topic left with none is not declared either)."""
+def _rewritten(bag: Path, out: Path, log_time) -> Path:
+    """The bag with every message logged at ``log_time(message)`` instead (None: dropped; a topic
+    left with no message is not declared either)."""
     from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
     from causeway_ros.bag.writer import BagWriter, TopicInfo
 
     files = resolve_files(bag)
-    dropped = lambda m: m.topic in topics and from_ns <= m.log_time_ns < before_ns  # noqa: E731
-    kept = [m for m in iter_messages(files) if not dropped(m)]
+    kept = sorted(((t, m) for m in iter_messages(files) if (t := log_time(m)) is not None), key=lambda tm: tm[0])
     writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
     for topic in bag_topics(files).values():
-        if any(m.topic == topic.name for m in kept):
+        if any(m.topic == topic.name for _, m in kept):
             writer.add_topic(TopicInfo(topic.name, topic.type, topic.offered_qos_profiles))
-    for m in kept:
-        writer.write(m.topic, m.data, m.log_time_ns)
+    for t, m in kept:
+        writer.write(m.topic, m.data, t)
     writer.close()
     return out
+
+
+def _without(bag: Path, out: Path, topics: tuple[str, ...], from_ns: float = -math.inf,
+             before_ns: float = math.inf) -> Path:
+    """The bag without the messages on ``topics`` logged in [from_ns, before_ns) (all by default)."""
+    return _rewritten(bag, out, lambda m: None if m.topic in topics and from_ns <= m.log_time_ns < before_ns
+                      else m.log_time_ns)
 
 
 def _other_checkpoint(bundle: Path, out: Path) -> Path:
@@ -197,29 +202,18 @@ def test_offline_redecode_reproduces_the_recording_and_shows_a_change(session, t
 def _retimed(bag: Path, out: Path, retime: dict[tuple[str, int], int | None]) -> Path:
     """The bag with the message (topic, log time) of each ``retime`` key logged at its value instead
     (None: dropped)."""
-    from causeway_ros.bag.reader import bag_topics, iter_messages, read_run_metadata, resolve_files
-    from causeway_ros.bag.writer import BagWriter, TopicInfo
-
-    files = resolve_files(bag)
-    writer = BagWriter(out, run_metadata={"causeway_run": read_run_metadata(files)["causeway_run"]})
-    for info in bag_topics(files).values():
-        writer.add_topic(TopicInfo(info.name, info.type, info.offered_qos_profiles))
-    timed = [(retime.get((m.topic, m.log_time_ns), m.log_time_ns), m) for m in iter_messages(files)]
-    for t, m in sorted(((t, m) for t, m in timed if t is not None), key=lambda item: item[0]):
-        writer.write(m.topic, m.data, t)
-    writer.close()
-    return out
+    return _rewritten(bag, out, lambda m: retime.get((m.topic, m.log_time_ns), m.log_time_ns))
 
 
-def _swap_times(files) -> list[int]:
-    """Log times of the first status of every chunk after the first."""
+def _swaps(files) -> list[tuple[int, object]]:
+    """(log time, status) of the first status of every chunk after the first."""
     from rclpy.serialization import deserialize_message
 
     from causeway_msgs.msg import Status
     from causeway_ros.bag.reader import iter_messages
 
     status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(files, ["/causeway/status"])]
-    return [t for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
+    return [(t, msg) for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
 
 
 @slow
@@ -234,7 +228,7 @@ def test_redecode_settles_a_swap_logged_before_a_tick_that_ran_on_the_old_chunk(
 
     bag, _env, bundle = session
     files = resolve_files(bag)
-    t_swap = _swap_times(files)[2]
+    t_swap, _ = _swaps(files)[2]
     t_tick = max(m.log_time_ns for m in iter_messages(files, [ARM]) if m.log_time_ns < t_swap)
     early = _retimed(bag, tmp_path / "early_swap", {("/causeway/status", t_swap): t_tick - 10_000_000})
     report = redecode(early, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
@@ -254,7 +248,7 @@ def test_redecode_skips_a_tick_the_nodes_timer_did_not_run(session, tmp_path):
 
     bag, _env, bundle = session
     files = resolve_files(bag)
-    swaps = _swap_times(files)
+    swaps = [t for t, _ in _swaps(files)]
     grip = [m.log_time_ns for m in iter_messages(files, [GRIPPER])]
     chunk = [m.log_time_ns for m in iter_messages(files, [ARM]) if swaps[1] < m.log_time_ns < swaps[2]]
     assert len(chunk) >= 5, chunk
@@ -277,17 +271,11 @@ def test_redecode_keeps_the_nodes_verdict_where_the_recorder_lagged(session, tmp
     counts the gap, rather than holding where the node did not. Here the camera frames of the
     ~0.75 s before the second recorded chunk's decode are cut from the bag (the frames are
     constant, so the older ones decode the same chunk)."""
-    from rclpy.serialization import deserialize_message
-
-    from causeway_msgs.msg import Status
-    from causeway_ros.bag.reader import iter_messages, resolve_files
+    from causeway_ros.bag.reader import resolve_files
     from causeway_ros.bag.redecode import RedecodeConfig, redecode
 
     bag, _env, bundle = session
-    status = [(m.log_time_ns, deserialize_message(m.data, Status)) for m in iter_messages(resolve_files(bag),
-                                                                                         ["/causeway/status"])]
-    swaps = [(t, msg) for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
-    t_swap, msg = swaps[1]
+    t_swap, msg = _swaps(resolve_files(bag))[1]
     decode_start = t_swap - msg.decode_latency * 1e9
     cut = _without(bag, tmp_path / "frame_gap", ("/camera/front/image_raw", "/camera/wrist/image_raw"),
                    from_ns=decode_start - 0.75e9, before_ns=decode_start + 0.02e9)

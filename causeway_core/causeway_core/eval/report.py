@@ -82,14 +82,14 @@ def scratch_markdown(acc: dict, tasks: list[str]) -> str:
     return "".join(lines)
 
 
-def grasp_rows(records: list[dict]) -> list[dict]:
+def grasp_rows(records: list[dict], library) -> list[dict]:
     """Per (policy, task, outcome) of the from-scratch pick-and-place trials that report their
     grasp (rollout.GraspMonitor): trials, grasped, and the medians over the grasped of the TCP
     height above the object's centre at the grasp (mm), steps held, lift (mm) and closure command
     while held."""
     groups: dict[tuple[str, str, bool], list[dict]] = defaultdict(list)
     for s, res in _ok(records, "scratch"):
-        if "grasp_step" in res and s["target"] != "button":
+        if "grasp_step" in res and library[s["target"]].has_grasp:
             groups[(s["policy"], s["target"], bool(res["success"]))].append(res)
     rows = []
     for (policy, task, success), rs in sorted(groups.items()):
@@ -419,7 +419,7 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
     if scratch:
         md.append("\n" + scratch_markdown(scratch, list(library)))
         write_scratch_csv(scratch, out / f"{name}_scratch.csv")
-    grasps = grasp_rows(records)
+    grasps = grasp_rows(records, library)
     if grasps:
         md.append("\n" + grasp_markdown(grasps))
     islands = islands_rows(records, library, scratch)

@@ -279,7 +279,7 @@ class _OfflineNode:
             if images and k is not None:
                 frames[cam] = rec.image(cam, k)
         if stale is not None:
-            if not fresh_in_node or j is None or len(frames) < len(self.cameras) * images:
+            if not fresh_in_node or j is None or (images and len(frames) < len(self.cameras)):
                 return None, stale
             self.input_gaps += 1
         o = self._before(rec.objects_t, t)
@@ -582,6 +582,9 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             plan, _first, skip = settled.get(index) or node.settle_swap(candidates, payload, t, None, following)
             do_swap(plan, index, t, skip)
         else:
+            if not payload and node.would_command():
+                node.timer_skips += 1
+                continue
             recorded_q = recorded_at[t] if payload else "none"
             motion = isinstance(recorded_q, np.ndarray)
             k = bisect.bisect_left(swap_t, t)
@@ -592,9 +595,6 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 if settled[k][1]:
                     do_swap(settled[k][0], k, t, settled[k][2])
                     ready = []
-            if not payload and node.would_command():
-                node.timer_skips += 1
-                continue
             out = node.tick(t, recorded_q if motion else None)
             if late in settled and late not in swapped:  # the node ran this tick on the old chunk, then swapped
                 do_swap(settled[late][0], late, t, settled[late][2])
