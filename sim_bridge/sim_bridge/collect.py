@@ -5,6 +5,17 @@ episode: reset(task, init_index = episode % 8, seed = base seed + episode // 8),
 expert until it reports DONE (or ``--max-steps``), record every policy step (10 Hz). Only
 successful episodes are saved (failures are counted and reported).
 
+Two options widen the states the demonstrations cover, so an imitation policy sees how the expert
+recovers from where its own small errors take it (compounding error; the labels stay the
+expert's clean actions):
+  --grasp-aim-range LOW,HIGH  per episode, the TCP height the expert grasps the bowl or cob at,
+                              relative to the object's centre, drawn uniformly (m). The expert
+                              closes wherever it stops within its reach tolerance, so the grasps
+                              land 0-5 mm above the aim. Default: the expert's fixed aims.
+  --action-noise SIGMA        DART (Laskey et al., CoRL 2017): Gaussian noise of SIGMA m per axis
+                              added to the *executed* translation while the expert moves; the
+                              recorded action is the expert's own.
+
 Features (lerobot 0.6.1 ``LeRobotDataset.create``):
   observation.images.front / .wrist  224x224x3 uint8 (video by default, PNG with --images)
   observation.state        (8,)  joint1..6, drive_joint (rad), gripper closure [0,1]
@@ -97,7 +108,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-steps", type=int, default=200)
     p.add_argument("--no-render", action="store_true", help="omit camera images")
     p.add_argument("--images", action="store_true", help="store PNG frames instead of video")
+    p.add_argument("--grasp-aim-range", default=None, metavar="LOW,HIGH",
+                   help="per-episode grasp aim, TCP z relative to the bowl/cob centre (m), drawn uniformly")
+    p.add_argument("--action-noise", type=float, default=0.0, metavar="SIGMA",
+                   help="DART noise on the executed translation while the expert moves (m per axis)")
     a = p.parse_args(argv)
+    a.grasp_aim = None
+    if a.grasp_aim_range is not None:
+        try:
+            low, high = (float(x) for x in a.grasp_aim_range.split(","))
+        except ValueError:
+            p.error(f"--grasp-aim-range must be LOW,HIGH in metres, got {a.grasp_aim_range!r}")
+        if not -0.02 <= low <= high <= 0.015:
+            p.error(f"--grasp-aim-range must satisfy -0.02 <= LOW <= HIGH <= 0.015 m, got {low},{high}")
+        a.grasp_aim = (low, high)
+    if not 0.0 <= a.action_noise <= 0.005:
+        p.error(f"--action-noise must be in [0, 0.005] m, got {a.action_noise}")
     a.task_list = [t.strip() for t in a.tasks.split(",") if t.strip()]
     for t in a.task_list:
         if t not in SIM_TASKS:
@@ -107,11 +133,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return a
 
 
+def episode_expert(grasp_aim: tuple[float, float] | None, rng: np.random.Generator):
+    """The scripted expert of one episode: the default one, or one whose grasp aim is drawn."""
+    from sim_bridge.expert import ExpertConfig, ScriptedExpert
+
+    if grasp_aim is None:
+        return ScriptedExpert(), None
+    dz = float(rng.uniform(*grasp_aim))
+    return ScriptedExpert(ExpertConfig(bowl_grasp_dz=dz, corn_grasp_dz=dz)), dz
+
+
+def executed_action(action: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """DART: the expert's action with N(0, sigma^2) added to its translation while it moves."""
+    if sigma <= 0.0 or not np.any(action[:3]):
+        return action
+    out = np.array(action, dtype=float)
+    out[:3] += rng.normal(0.0, sigma, size=3)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from sim_bridge.expert import ScriptedExpert
     from sim_bridge.world import SimWorld
 
     out = Path(args.out)
@@ -126,12 +170,13 @@ def main(argv: list[str] | None = None) -> int:
         features=dataset_features(render, video=not args.images), use_videos=not args.images,
     )
     n_init = world.layout.n_initial_states
-    summary = {"episodes": {}, "failed": {}, "steps": {}}
+    summary = {"episodes": {}, "failed": {}, "steps": {}, "seed": args.seed,
+               "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise, "grasp_aims_m": {}}
     t0 = time.time()
     for task in args.task_list:
         instruction = instruction_of(task)
         saved = failed = 0
-        steps = []
+        steps, aims = [], []
         episode = 0
         while saved < args.episodes_per_task:
             if episode >= 3 * args.episodes_per_task:
@@ -140,14 +185,15 @@ def main(argv: list[str] | None = None) -> int:
             init_index = episode % n_init
             seed = args.seed + episode // n_init
             episode += 1
+            rng = np.random.default_rng([args.seed, SIM_TASKS.index(task), episode])
             obs = world.reset(task, init_index, seed)
-            expert = ScriptedExpert()
+            expert, aim = episode_expert(args.grasp_aim, rng)
             expert.reset(task)
             frames = []
             for _ in range(args.max_steps):
                 action = expert.act(world)
                 frames.append(frame_from(obs, action, instruction, render))
-                obs = world.step(action)
+                obs = world.step(executed_action(action, args.action_noise, rng))
                 if expert.phase == "DONE":
                     break
             if not world.success(task):
@@ -158,9 +204,11 @@ def main(argv: list[str] | None = None) -> int:
             ds.save_episode()
             saved += 1
             steps.append(len(frames))
+            aims.append(aim)
         summary["episodes"][task] = saved
         summary["failed"][task] = failed
         summary["steps"][task] = {"mean": float(np.mean(steps)), "max": int(np.max(steps))}
+        summary["grasp_aims_m"][task] = aims
         print(f"{task}: {saved} demos saved, {failed} failed, mean length {np.mean(steps):.1f} steps",
               flush=True)
     ds.finalize()

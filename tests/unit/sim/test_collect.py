@@ -37,3 +37,57 @@ def test_collect_rejects_unknown_task(tmp_path):
 
     with pytest.raises(SystemExit):
         main(["--tasks", "dance", "--out", str(tmp_path / "x"), "--no-render"])
+
+
+def _first_close_height_mm(ds) -> float:
+    """TCP z above the bowl centre (mm) at the first frame whose recorded action closes the gripper."""
+    for i in range(ds.num_frames):
+        item = ds[i]
+        if float(item["action"][6]) > 0.5:
+            tcp_z = float(item["observation.ee_pose"][2])
+            bowl_z = float(item["observation.object_poses"][7 + 2])  # objects: button, bowl, ...
+            return 1000.0 * (tcp_z - bowl_z)
+    raise AssertionError("the expert never closed the gripper")
+
+
+def test_collect_grasp_aim_and_dart_noise(tmp_path):
+    """--grasp-aim-range moves where the expert grasps; --action-noise perturbs what is executed,
+    not what is recorded (the labels stay the expert's actions, within its speed cap)."""
+    import json
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from sim_bridge.collect import main
+    from sim_bridge.scene import OBJECT_NAMES
+
+    assert OBJECT_NAMES[1] == "bowl"
+    runs = {}
+    for name, extra in {"default": [], "high": ["--grasp-aim-range=0.0,0.0"],
+                        "noisy": ["--action-noise", "0.002"]}.items():
+        out = tmp_path / name
+        rc = main(["--tasks", "shelf", "--episodes-per-task", "1", "--out", str(out), "--no-render",
+                   "--repo-id", f"test/{name}", *extra])
+        assert rc == 0
+        runs[name] = (LeRobotDataset(f"test/{name}", root=out), json.loads((out / "collect_summary.json").read_text()))
+    default, high = _first_close_height_mm(runs["default"][0]), _first_close_height_mm(runs["high"][0])
+    assert default < -4.0          # the expert's own aim is 11 mm below the centre
+    assert 0.0 <= high <= 7.0      # it stops within its 5 mm reach tolerance above the aim
+    assert runs["high"][1]["grasp_aims_m"]["shelf"] == [0.0]
+    assert runs["default"][1]["grasp_aims_m"]["shelf"] == [None]
+    noisy, _ = runs["noisy"]
+    quiet, _ = runs["default"]
+    n = min(noisy.num_frames, quiet.num_frames)
+    ee = lambda ds: np.stack([ds[i]["observation.ee_pose"].numpy()[:3] for i in range(n)])  # noqa: E731
+    assert np.abs(ee(noisy) - ee(quiet)).max() > 0.002  # the executed motion was perturbed
+    labels = np.stack([noisy[i]["action"].numpy() for i in range(noisy.num_frames)])
+    assert np.abs(labels[:, :3]).max() <= 0.0111  # the recorded actions are the expert's own
+
+
+@pytest.mark.parametrize("bad", [["--grasp-aim-range", "low,high"], ["--grasp-aim-range=0.01,-0.01"],
+                                 ["--grasp-aim-range=-0.05,0.0"], ["--action-noise", "0.1"],
+                                 ["--action-noise", "-0.001"]])
+def test_collect_rejects_bad_augmentation(tmp_path, bad):
+    from sim_bridge.collect import main
+
+    with pytest.raises(SystemExit):
+        main(["--tasks", "shelf", "--out", str(tmp_path / "x"), "--no-render", *bad])
