@@ -5,8 +5,9 @@
 #   .carry/frames.pt                 FrameTable of data/sim_demos at the gpu preset's image size
 #                                    (causeway train --save-frames; records the dataset's sha256)
 #   FRAMES="a.pt b.pt ..."           several FrameTables instead (concatenated in order; the device
-#                                    carries at most 64 MiB per call, so extra tables can be staged
-#                                    into /tmp by earlier calls on the same warm machine)
+#                                    carries at most 64 MiB per call, the checkout included, so extra
+#                                    tables can be staged into /tmp by earlier calls on the same warm
+#                                    machine; CARRY=/tmp/stage reads wheels and embeddings there too)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
 # Preparing .carry/ here (what produced the committed checkpoints):
 #   pip download --no-deps -d .carry/wheels lerobot==0.6.1 transformers==5.5.4 tokenizers==0.22.2 \
@@ -24,7 +25,8 @@ budget="${1:-420}"
 heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
 out="${OUT:-/tmp/out}"
 mkdir -p "$out" /tmp/site
-python3 -m pip install -q --no-index --no-deps --target /tmp/site .carry/wheels/*.whl
+carry="${CARRY:-.carry}"
+python3 -m pip install -q --no-index --no-deps --target /tmp/site "$carry"/wheels/*.whl
 python3 -c "import cv2" 2>/dev/null || { mkdir -p /tmp/shim; echo '# shim: lerobot.policies imports cv2 (groot); training never calls it' > /tmp/shim/cv2.py; }
 export PYTHONPATH="/tmp/site:$PWD/causeway_core:/tmp/shim" HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -32,7 +34,7 @@ python3 -c "import torch, lerobot; print('torch', torch.__version__, 'lerobot', 
 pids=()
 for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
-    --frames ${FRAMES:-.carry/frames.pt} --instruction-embeddings .carry/instruction_embeddings.json \
+    --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" \
     > "$out/train_$head.log" 2>&1 &
@@ -41,8 +43,7 @@ done
 status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
-for head in $heads; do  # the bundle's non-trained parts (gain profile, re-entry data) travel with it
-  cp -r "checkpoints/sim/$head/causeway.yaml" "checkpoints/sim/$head/reentry" "/tmp/ck/checkpoints/sim/$head/"
-  tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"
+for head in $heads; do  # the trained files only: unpacked over checkpoints/sim/<head>, they leave the
+  tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"  # bundle's causeway.yaml and reentry/ as they are
 done
 exit $status

@@ -163,3 +163,39 @@ def test_frame_tables_concatenate_with_episode_bounds_tasks_and_recomputed_stats
     bad = FrameTable(**{**a.__dict__, "images": {k: v[:, :, :16, :16] for k, v in a.images.items()}})
     with pytest.raises(ValueError, match="image shape"):
         FrameTable.concat([a, bad])
+
+
+def test_observation_stride_keeps_every_action_and_samples_only_observed_frames(tiny_dataset, tmp_path):
+    """A table that keeps the images of every second step still trains on whole action chunks:
+    samples start only at frames with images, and each sample's image, state and action chunk
+    are those of its own frame, also after concat and a save/load round trip."""
+    from causeway_core.policies.sim_vla.training_data import FrameTable, load_frame_table
+
+    full = load_frame_table(tiny_dataset, 32)
+    half = full.with_observation_stride(2)
+    steps = full.episode_steps()
+    assert torch.equal(half.observed_rows, torch.nonzero(steps % 2 == 0).flatten())
+    assert len(half) == len(full) and half.num_observations < len(full)
+    key = "observation.images.front"
+    assert torch.equal(half.images[key], full.images[key][half.observed_rows])
+    both = FrameTable.concat([half, full])  # a partial and a full table
+    assert both.num_observations == half.num_observations + len(full)
+    assert torch.equal(both.observed_rows[half.num_observations:], torch.arange(len(full)) + len(full))
+    both.save(tmp_path / "both.pt")
+    again = FrameTable.load(tmp_path / "both.pt")
+    assert torch.equal(again.observed_rows, both.observed_rows)
+    assert torch.equal(again.images[key], both.images[key])
+    gen = torch.Generator().manual_seed(0)
+    batch = again.sample(64, 4, gen, torch.device("cpu"))
+    everything = FrameTable.concat([full, full])
+    for b in range(64):  # find each sample's frame by its image, then check its state and actions
+        img = (batch[key][b] * 255).round().to(torch.uint8)
+        rows = [r for r in again.observed_rows.tolist() if torch.equal(everything.images[key][r], img)]
+        assert rows, "a sampled image is not an observed frame's"
+        r = rows[0]
+        assert torch.equal(batch["observation.state"][b], everything.state[r])
+        end = int(everything.episode_end[r])
+        want = everything.action[[min(r + i, end - 1) for i in range(4)]]
+        assert torch.equal(batch["action"][b], want)
+    with pytest.raises(ValueError, match="stride"):
+        full.with_observation_stride(0)

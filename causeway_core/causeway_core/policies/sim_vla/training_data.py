@@ -7,7 +7,11 @@ the target for frame i is actions i .. i+H-1 of the same episode; steps past the
 the last action and are flagged in ``action_is_pad`` (excluded from the loss).
 
 The table can be saved/loaded (``torch.save``) so a machine without the dataset's decoders can
-train on exactly the same frames; it records the hash of the dataset it came from.
+train on exactly the same frames; it records the hash of the dataset it came from. A table may
+keep the camera images of only some frames (``observed_rows``, e.g. every second step of each
+episode, :meth:`FrameTable.with_observation_stride`): those are the training observations, while
+the action chunks still read every frame's action. Consecutive 10 Hz frames are nearly the same
+picture, and the images are what makes a table too large to carry to the training machine.
 """
 
 from __future__ import annotations
@@ -37,7 +41,8 @@ def dataset_hash(root: str | Path) -> str:
 
 @dataclass
 class FrameTable:
-    """All frames of a dataset. images[key]: (N, 3, s, s) uint8; state (N, S); action (N, 7)."""
+    """All frames of a dataset. images[key]: (M, 3, s, s) uint8 of the frames ``observed_rows``
+    (M of the N; all of them when ``observed_rows`` is None); state (N, S); action (N, 7)."""
 
     images: dict[str, torch.Tensor]
     state: torch.Tensor
@@ -49,15 +54,47 @@ class FrameTable:
     features: dict  # LeRobot feature dict of the dataset (for the policy's input/output features)
     source_hash: str
     num_episodes: int
+    observed_rows: torch.Tensor | None = None  # (M,) increasing frame indices that have images
 
     def __len__(self) -> int:
         return int(self.state.shape[0])
+
+    @property
+    def num_observations(self) -> int:
+        """Frames a training sample can start from (those with camera images)."""
+        return len(self) if self.observed_rows is None else int(self.observed_rows.numel())
+
+    def _rows(self) -> torch.Tensor:
+        return torch.arange(len(self)) if self.observed_rows is None else self.observed_rows.cpu()
+
+    def episode_steps(self) -> torch.Tensor:
+        """(N,) step index of every frame within its episode."""
+        end = self.episode_end.cpu()
+        start = torch.zeros_like(end)
+        bounds = torch.unique(end)
+        for s, e in zip(torch.cat([bounds.new_zeros(1), bounds[:-1]]).tolist(), bounds.tolist()):
+            start[s:e] = s
+        return torch.arange(len(end)) - start
+
+    def with_observation_stride(self, stride: int) -> "FrameTable":
+        """The table keeping the images of steps 0, stride, 2·stride … of each episode only (every
+        frame's state and action stay, so action chunks are unchanged)."""
+        if stride < 1:
+            raise ValueError(f"observation stride must be >= 1, got {stride}")
+        rows = self._rows()
+        keep = (self.episode_steps()[rows] % stride) == 0
+        out = dict(self.__dict__)
+        out["images"] = {k: v[keep.to(v.device)] for k, v in self.images.items()}
+        out["observed_rows"] = rows[keep]
+        return FrameTable(**out)
 
     def to(self, device: torch.device) -> "FrameTable":
         """The table with its tensors on ``device`` (uint8 frames stay uint8): on a GPU the whole
         table (≈ 0.5 GB at 80 px) fits, so batches are gathered there without host copies."""
         moved = dict(self.__dict__)
         moved["images"] = {k: v.to(device) for k, v in self.images.items()}
+        if self.observed_rows is not None:
+            moved["observed_rows"] = self.observed_rows.to(device)
         for key in ("state", "action", "episode_end", "task_index"):
             moved[key] = getattr(self, key).to(device)
         return FrameTable(**moved)
@@ -68,17 +105,18 @@ class FrameTable:
 
         ``generator`` is a CPU generator (the draws do not depend on where the table lives)."""
         home = self.state.device
-        idx = torch.randint(0, len(self), (n,), generator=generator)
+        obs = torch.randint(0, self.num_observations, (n,), generator=generator)  # into the images
         shifts = torch.randint(0, 2 * shift_px + 1, (len(self.images), 2, n), generator=generator) if shift_px else None
+        obs = obs.to(home)
+        idx = obs if self.observed_rows is None else self.observed_rows[obs]  # into the frames
         task_index = self.task_index[idx.to(self.task_index.device)].tolist()
-        idx = idx.to(home)
         offs = idx[:, None] + torch.arange(chunk, device=home)[None]
         end = self.episode_end[idx][:, None]
         pad = offs >= end
         offs = torch.minimum(offs, end - 1)
         batch = {}
         for c, (key, img) in enumerate(self.images.items()):
-            x = img[idx].to(device, non_blocking=True).float() / 255.0
+            x = img[obs].to(device, non_blocking=True).float() / 255.0
             if shifts is not None:
                 x = random_shift(x, shift_px, shifts[c].to(device))
             batch[key] = x
@@ -118,6 +156,7 @@ class FrameTable:
             total += len(t)
         state = torch.cat([t.state for t in tables])
         action = torch.cat([t.action for t in tables])
+        partial = any(t.observed_rows is not None for t in tables)
         return FrameTable(
             images={k: torch.cat([t.images[k] for t in tables]) for k in first.images},
             state=state, action=action,
@@ -128,6 +167,7 @@ class FrameTable:
             features=first.features,
             source_hash=hashlib.sha256("+".join(t.source_hash for t in tables).encode()).hexdigest(),
             num_episodes=sum(t.num_episodes for t in tables),
+            observed_rows=torch.cat([t._rows() + off for t, off in zip(tables, offsets)]) if partial else None,
         )
 
     def save(self, path: str | Path) -> None:
@@ -145,18 +185,15 @@ class FrameTable:
         torch.save(data, path)
 
     def _step_order(self) -> torch.Tensor:
-        end = self.episode_end
-        start = torch.zeros_like(end)
-        bounds = torch.unique(end)
-        for s, e in zip(torch.cat([bounds.new_zeros(1), bounds[:-1]]).tolist(), bounds.tolist()):
-            start[s:e] = s
-        step = torch.arange(len(end)) - start
-        key = self.task_index.long() * (10 ** 6) + step  # tasks, then steps; stable within a key
+        """Order of the stored images: by task, then step within the episode (stable)."""
+        rows = self._rows()
+        key = self.task_index.cpu().long()[rows] * (10 ** 6) + self.episode_steps()[rows]
         return torch.argsort(key, stable=True)
 
     @staticmethod
     def load(path: str | Path) -> "FrameTable":
         data = torch.load(path, weights_only=False)
+        data.setdefault("observed_rows", None)  # tables saved before observation strides
         order = data.pop("image_order")
         images = {}
         for k, (shape, blob) in data["images"].items():
