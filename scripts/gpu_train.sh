@@ -19,11 +19,11 @@
 #       E.encode(sorted({t for k in L().values() for t in k.phrasings()})); E.save('.carry/instruction_embeddings.json')"
 # then, with the device tool: run `bash scripts/gpu_train.sh 400` carrying .carry (≤ 64 MiB in all).
 # The grasp-aim + DART demos (2 x 120 episodes, docs/results/README.md) are too large for one call:
-#   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002  (S = 10, 20)
-#   python -c "from causeway_core.policies.sim_vla.training_data import FrameTable, load_frame_table as f; \
+#   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002
+#   python -c "from causeway_core.policies.sim_vla.training_data import load_frame_table as f; \
 #       f('data/sim_demos_s$S', 80).with_observation_stride(3).save('.carry/stage$N/frames_s${S}_stride3.pt')"
-#   (≈ 41 MiB each at stride 3, 57 at stride 2, 91 with every frame). The checkout itself is 36 MiB, 24 of them the committed
-#   checkpoints, which the training does not read: `git rm -r --cached checkpoints` and `/checkpoints/`
+#   for S=10 N=1 and S=20 N=2 (≈ 41 MiB each at stride 3, 57 at stride 2, 91 with every frame).
+#   The checkout itself is 36 MiB, 24 of them the committed checkpoints, which training does not read: `git rm -r --cached checkpoints` and `/checkpoints/`
 #   in .git/info/exclude for the two calls (then `git reset -- checkpoints`). Call 1 carries
 #   .carry/stage1 (table 1, embeddings, the wheels without transformers/tokenizers, which lerobot's
 #   core does not need) and copies it to /tmp/stage; call 2, at once (the machine stays warm 30 s),
