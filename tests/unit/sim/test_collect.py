@@ -41,12 +41,13 @@ def test_collect_rejects_unknown_task(tmp_path):
 
 def _first_close_height_mm(ds) -> float:
     """TCP z above the bowl centre (mm) at the first frame whose recorded action closes the gripper."""
+    from sim_bridge.collect import EE_POSE_NAMES, OBJECT_POSE_NAMES
+
+    z, bowl_z = EE_POSE_NAMES.index("z"), OBJECT_POSE_NAMES.index("bowl.z")
     for i in range(ds.num_frames):
         item = ds[i]
         if float(item["action"][6]) > 0.5:
-            tcp_z = float(item["observation.ee_pose"][2])
-            bowl_z = float(item["observation.object_poses"][7 + 2])  # objects: button, bowl, ...
-            return 1000.0 * (tcp_z - bowl_z)
+            return 1000.0 * float(item["observation.ee_pose"][z] - item["observation.object_poses"][bowl_z])
     raise AssertionError("the expert never closed the gripper")
 
 
@@ -58,9 +59,7 @@ def test_collect_grasp_aim_and_dart_noise(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from sim_bridge.collect import main
-    from sim_bridge.scene import OBJECT_NAMES
 
-    assert OBJECT_NAMES[1] == "bowl"
     runs = {}
     for name, extra in {"default": [], "high": ["--grasp-aim-range=0.0,0.0"],
                         "noisy": ["--action-noise", "0.002"]}.items():
