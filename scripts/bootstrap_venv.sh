@@ -29,11 +29,23 @@ fi
 export PIP_DISABLE_PIP_VERSION_CHECK=1
 t0=$(date +%s)
 log="$(mktemp)"
+free_gib() { df -Pk .venv | awk 'NR==2 {printf "%.1f", $4 / 1048576}'; }
 pip_q() {  # pip, quiet; on failure show its log (the machine's pip config adds noisy warnings)
   if ! .venv/bin/python -m pip "$@" >"$log" 2>&1; then
-    grep -v "is ignored" "$log" | tail -n 40 >&2; echo "bootstrap: pip $* failed" >&2; exit 1
+    grep -v "is ignored" "$log" | tail -n 40 >&2; echo "bootstrap: pip $* failed" >&2
+    if grep -q "No space left on device" "$log"; then
+      echo "bootstrap: the disk under .venv is full ($(free_gib) GiB free): a fresh venv takes about" \
+        "7.5 GiB installed, and pip holds up to 3 GiB of downloaded wheels on top while it installs" >&2
+    fi
+    exit 1
   fi
 }
+# No pip cache (it would keep ~3.5 GiB of wheels beside the venv), and torch with its CUDA
+# libraries first, pinned by the lock: their ~3 GiB of downloads are freed before the rest arrive,
+# which keeps the peak disk use near 8.5 GiB instead of 11.
+export PIP_NO_CACHE_DIR=1
+echo "bootstrap: installing the lock ($(free_gib) GiB free under .venv)"
+pip_q install -c requirements/lock.txt torch
 pip_q install -r requirements/lock.txt
 pip_q check
 pip_q install --no-deps --no-build-isolation -e causeway_core
