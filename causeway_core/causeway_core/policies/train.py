@@ -9,6 +9,11 @@ pre/post-processors, the frozen instruction-embedding cache of the dataset's ins
 Configs: ``cpu-small`` (minutes on a laptop CPU, small widths and images) and ``gpu`` (the fuller
 net, meant for a GPU machine). Training is the only source of behaviour: nothing is hand-set.
 
+Fine-tuning: ``--init-from CHECKPOINT`` starts from a trained checkpoint of the same head and
+preset instead of random weights, and keeps that checkpoint's normalisation stats (its network was
+trained on them), so new demonstrations refine a policy rather than retrain it; ``--lr`` sets the
+peak learning rate of the schedule (the preset's by default).
+
 Offline: ``--instruction-embeddings`` preloads a cache written by InstructionEncoder.save (for a
 machine without the encoder wheel); ``--frames`` trains on a FrameTable saved by
 ``--save-frames`` (for a machine without the dataset's decoders). Both record the original
@@ -84,6 +89,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--time-budget-s", type=float, default=None,
                    help="wall-clock budget (data loading included): fewer steps if the rate of steps "
                         "50-300 needs it (runs of at most 300 steps are not cut)")
+    p.add_argument("--init-from", default=None,
+                   help="fine-tune this trained checkpoint (same head and --config; its normalisation is kept)")
+    p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default 1 on CPU: oversubscribed shared cores train ~10x slower)")
     return p.parse_args(argv)
@@ -98,7 +106,7 @@ def resolve_device(name: str) -> torch.device:
     return dev
 
 
-def build_policy(head: str, preset: TrainPreset, table, device: torch.device):
+def build_policy(head: str, preset: TrainPreset, table, device: torch.device, stats=None):
     from lerobot.configs.types import FeatureType, PolicyFeature
 
     from causeway_core.policies.sim_vla import SimVLAConfig, SimVLAPolicy, make_sim_vla_pre_post_processors
@@ -114,8 +122,35 @@ def build_policy(head: str, preset: TrainPreset, table, device: torch.device):
         write_layer=preset.write_layer, optimizer_lr=preset.lr,
     )
     policy = SimVLAPolicy(cfg).to(device)
-    pre, post = make_sim_vla_pre_post_processors(cfg, table.stats)
+    pre, post = make_sim_vla_pre_post_processors(cfg, table.stats if stats is None else stats)
     return policy, pre, post
+
+
+def checkpoint_start(path: str | Path, head: str, preset: TrainPreset, table):
+    """(state_dict, normalisation stats) of a trained checkpoint to fine-tune, checked against the run.
+
+    The stats are read off the checkpoint's own NormalizerProcessorStep: the network maps inputs
+    normalised by them, so fine-tuning on new demonstrations keeps them rather than the new table's.
+    """
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+
+    loaded = load_sim_vla(path, "cpu")
+    cfg = loaded.policy.config
+    if cfg.head_type != head:
+        raise SystemExit(f"--init-from {path} is a {cfg.head_type} head, not {head}")
+    want = {"image_size": preset.image_size, "dim_model": preset.dim_model, "dim_action": preset.dim_action,
+            "n_heads": preset.n_heads, "n_context_layers": preset.n_context_layers,
+            "n_decoder_layers": preset.n_decoder_layers, "chunk_size": CHUNK_SIZE}
+    wrong = {k: (getattr(cfg, k), v) for k, v in want.items() if getattr(cfg, k) != v}
+    if wrong:
+        raise SystemExit(f"--init-from {path} does not match this --config: {wrong} (checkpoint, preset)")
+    if sorted(cfg.input_features) != sorted([*table.images, "observation.state"]):
+        raise SystemExit(f"--init-from {path} takes {sorted(cfg.input_features)}, the frames hold "
+                         f"{sorted([*table.images, 'observation.state'])}")
+    normalizer = next(step for step in loaded.preprocessor.steps if hasattr(step, "stats") and step.stats)
+    stats = {k: {s: torch.as_tensor(v, dtype=torch.float32).cpu() for s, v in normalizer.stats[k].items()}
+             for k in ("observation.state", "action")}
+    return loaded.policy.state_dict(), stats
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,16 +190,23 @@ def main(argv: list[str] | None = None) -> int:
         SHARED_INSTRUCTION_ENCODER.load(args.instruction_embeddings)
     SHARED_INSTRUCTION_ENCODER.encode(table.tasks)  # all dataset instructions (fails clearly if unencodable)
 
-    policy, pre, post = build_policy(args.head, preset, table, device)
+    start_weights, stats = (checkpoint_start(args.init_from, args.head, preset, table) if args.init_from
+                            else (None, table.stats))
+    policy, pre, post = build_policy(args.head, preset, table, device, stats)
+    if start_weights is not None:
+        policy.load_state_dict(start_weights)
+    lr = args.lr if args.lr is not None else preset.lr
+    if lr <= 0:
+        raise SystemExit("--lr must be positive")
     n_params = sum(p.numel() for p in policy.parameters())
-    opt = torch.optim.AdamW(policy.parameters(), lr=preset.lr, weight_decay=policy.config.optimizer_weight_decay,
+    opt = torch.optim.AdamW(policy.parameters(), lr=lr, weight_decay=policy.config.optimizer_weight_decay,
                             fused=device.type == "cuda")
 
     def lr_at(step: int) -> float:
         if step < preset.warmup_steps:
-            return preset.lr * (step + 1) / preset.warmup_steps
+            return lr * (step + 1) / preset.warmup_steps
         frac = (step - preset.warmup_steps) / max(1, steps - preset.warmup_steps)
-        return preset.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * frac)))
+        return lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * frac)))
 
     gen = torch.Generator().manual_seed(args.seed)
     print(f"[train] head={args.head} config={args.config} frames={len(table)} episodes={table.num_episodes} "
@@ -215,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     policy.to("cpu")
     policy.config.device = "cpu"
     policy.save_pretrained(out_dir)
-    pre_cpu, post_cpu = build_processors_cpu(policy.config, table.stats)
+    pre_cpu, post_cpu = build_processors_cpu(policy.config, stats)
     pre_cpu.save_pretrained(out_dir)
     post_cpu.save_pretrained(out_dir)
     emb = type(SHARED_INSTRUCTION_ENCODER)()
@@ -231,6 +273,8 @@ def main(argv: list[str] | None = None) -> int:
         "steps_note": budget_note,
         "batch_size": batch_size,
         "seed": args.seed,
+        "init_from": args.init_from,
+        "lr": lr,
         "dataset": dataset_desc,
         "dataset_sha256": table.source_hash,
         "frames": len(table),
@@ -268,8 +312,9 @@ def _training_md(r: dict) -> str:
         f"- command: `{r['command']}`\n- config: {r['config']} ({r['parameters']} parameters)\n"
         f"- dataset: {r['dataset']}\n- dataset sha256: `{r['dataset_sha256']}`\n"
         f"- frames / episodes: {r['frames']} / {r['episodes']}; instructions: {r['tasks']}\n"
-        f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}\n"
-        f"- device: {r['device']}; torch {r['torch']}\n"
+        f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}\n"
+        + (f"- fine-tuned from: {r['init_from']} (its normalisation stats kept)\n" if r["init_from"] else "")
+        + f"- device: {r['device']}; torch {r['torch']}\n"
         f"- wall time: {r['train_wall_s']} s training (+ {r['data_load_s']} s data)\n"
         f"- final loss (mean of last 100 steps): {r['final_loss_mean_last100']:.5f}\n"
         f"- checkpoint size: {r['checkpoint_bytes'] / 1e6:.2f} MB\n"

@@ -139,6 +139,48 @@ def test_train_rejects_a_missing_dataset(tmp_path):
         main(["--head", "flow", "--dataset", str(tmp_path / "nope"), "--steps", "1", "--output", str(tmp_path / "o")])
 
 
+def _normaliser_stats(path):
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+
+    pre = load_sim_vla(path).preprocessor
+    return next(step for step in pre.steps if getattr(step, "stats", None)).stats
+
+
+def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalisation(tiny_checkpoints, tiny_dataset, tmp_path):
+    """--init-from: the run starts from the checkpoint's weights (at a learning rate of 1e-9 one
+    step leaves them in place) and keeps its normalisation stats, not those of the new demos
+    (here with every action tripled); a checkpoint of another head is refused."""
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+    from causeway_core.policies.sim_vla.training_data import FrameTable, frame_stats, load_frame_table
+    from causeway_core.policies.train import main
+
+    base = load_frame_table(tiny_dataset, 32)
+    tripled = base.action * 3.0
+    new = FrameTable(**{**base.__dict__, "action": tripled, "source_hash": "c" * 64,
+                        "stats": {**base.stats, "action": frame_stats(tripled)}})
+    new.save(tmp_path / "new.pt")
+    init = tiny_checkpoints["flow"]
+    out = tmp_path / "tuned"
+    assert main(["--head", "flow", "--frames", str(tmp_path / "new.pt"), "--config", "cpu-small", "--steps", "1",
+                 "--lr", "1e-9", "--init-from", str(init), "--output", str(out), "--device", "cpu"]) == 0
+    before, after = load_sim_vla(init).policy.state_dict(), load_sim_vla(out).policy.state_dict()
+    assert before.keys() == after.keys()
+    for k in before:
+        torch.testing.assert_close(after[k], before[k], rtol=0, atol=1e-6)
+    kept, old = _normaliser_stats(out), _normaliser_stats(init)
+    torch.testing.assert_close(kept["action"]["std"], old["action"]["std"])
+    assert not torch.allclose(new.stats["action"]["std"], torch.as_tensor(old["action"]["std"]))
+    rec = json.loads((out / "training.json").read_text())
+    assert rec["init_from"] == str(init) and rec["lr"] == 1e-9
+    assert "fine-tuned from" in (out / "TRAINING.md").read_text()
+    with pytest.raises(SystemExit, match="is a flow head"):
+        main(["--head", "parallel", "--frames", str(tmp_path / "new.pt"), "--config", "cpu-small", "--steps", "1",
+              "--init-from", str(init), "--output", str(tmp_path / "x"), "--device", "cpu"])
+    with pytest.raises(SystemExit, match="--lr must be positive"):
+        main(["--head", "flow", "--frames", str(tmp_path / "new.pt"), "--config", "cpu-small", "--steps", "1",
+              "--lr", "0", "--output", str(tmp_path / "y"), "--device", "cpu"])
+
+
 def test_frame_tables_concatenate_with_episode_bounds_tasks_and_recomputed_stats(tiny_dataset, tmp_path):
     """Demos collected in several runs (different seeds) train as one table: episode ends shift
     by the frames before them, instructions are matched by text, stats cover every frame, and
