@@ -278,6 +278,7 @@ def main(argv: list[str] | None = None) -> int:
         "dataset": dataset_desc,
         "dataset_sha256": table.source_hash,
         "frames": len(table),
+        "frames_with_images": table.num_observations,  # the samples' start frames (with_observation_stride)
         "episodes": table.num_episodes,
         "tasks": table.tasks,
         "state_names": list(table.features["observation.state"].get("names") or []),
@@ -311,7 +312,9 @@ def _training_md(r: dict) -> str:
         f"Produced by training only (imitation on the sim demos; no hand-set weights).\n\n"
         f"- command: `{r['command']}`\n- config: {r['config']} ({r['parameters']} parameters)\n"
         f"- dataset: {r['dataset']}\n- dataset sha256: `{r['dataset_sha256']}`\n"
-        f"- frames / episodes: {r['frames']} / {r['episodes']}; instructions: {r['tasks']}\n"
+        f"- frames / episodes: {r['frames']} / {r['episodes']}"
+        + (f" ({r['frames_with_images']} frames with images)" if r["frames_with_images"] != r["frames"] else "")
+        + f"; instructions: {r['tasks']}\n"
         f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}\n"
         + (f"- fine-tuned from: {r['init_from']} (its normalisation stats kept)\n" if r["init_from"] else "")
         + f"- device: {r['device']}; torch {r['torch']}\n"

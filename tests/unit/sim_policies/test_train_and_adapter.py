@@ -157,7 +157,7 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalisation(tiny
     base = load_frame_table(tiny_dataset, 32)
     tripled = base.action * 3.0
     new = FrameTable(**{**base.__dict__, "action": tripled, "source_hash": "c" * 64,
-                        "stats": {**base.stats, "action": frame_stats(tripled)}})
+                        "stats": {**base.stats, "action": frame_stats(tripled)}}).with_observation_stride(2)
     new.save(tmp_path / "new.pt")
     init = tiny_checkpoints["flow"]
     out = tmp_path / "tuned"
@@ -172,7 +172,9 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalisation(tiny
     assert not torch.allclose(new.stats["action"]["std"], torch.as_tensor(old["action"]["std"]))
     rec = json.loads((out / "training.json").read_text())
     assert rec["init_from"] == str(init) and rec["lr"] == 1e-9
+    assert (rec["frames"], rec["frames_with_images"]) == (len(new), new.num_observations) and len(new) > new.num_observations
     assert "fine-tuned from" in (out / "TRAINING.md").read_text()
+    assert f"({new.num_observations} frames with images)" in (out / "TRAINING.md").read_text()
     with pytest.raises(SystemExit, match="is a flow head"):
         main(["--head", "parallel", "--frames", str(tmp_path / "new.pt"), "--config", "cpu-small", "--steps", "1",
               "--init-from", str(init), "--output", str(tmp_path / "x"), "--device", "cpu"])
