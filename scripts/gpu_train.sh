@@ -28,11 +28,18 @@
 #   .carry/stage1 (table 1, embeddings, the wheels without transformers/tokenizers, which lerobot's
 #   core does not need) and copies it to /tmp/stage; call 2, at once (the machine stays warm 30 s),
 #   carries .carry/stage2 and runs CARRY=/tmp/stage FRAMES="/tmp/stage/… /tmp/stage/…" bash scripts/gpu_train.sh 480.
+# Fine-tuning the committed flow head on both of them fits one call (2026-12-17, sizes measured):
+# stride 6 (22 MB each), the checkpoint's files minus reentry/ in .carry/one/init/flow (7.6 MB),
+# wheels + embeddings (2.4 MB), the checkout without checkpoints/ and docs/results/ (6.4 MB; both
+# `git rm -r --cached` and excluded as above) = 60 MB; carry .carry/one and run
+#   CARRY=.carry/one HEADS=flow INIT_FROM=.carry/one/init LR=1e-4 \
+#     FRAMES=".carry/one/frames_s10_stride6.pt .carry/one/frames_s20_stride6.pt" bash scripts/gpu_train.sh 90
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
 budget="${1:-420}"
 heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
+# INIT_FROM=checkpoints/sim LR=1e-4: fine-tune each head's committed checkpoint (causeway train --init-from)
 out="${OUT:-/tmp/out}"
 mkdir -p "$out" /tmp/site
 carry="${CARRY:-.carry}"
@@ -46,7 +53,7 @@ for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
-    --threads 4 --batch-size "${BATCH:-256}" \
+    --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done
