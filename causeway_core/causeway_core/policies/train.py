@@ -164,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     batch_size = args.batch_size or preset.batch_size
     if steps < 1 or batch_size < 1:
         raise SystemExit("--steps and --batch-size must be positive")
+    lr = args.lr if args.lr is not None else preset.lr
+    if lr <= 0:
+        raise SystemExit("--lr must be positive")
     device = resolve_device(args.device)
     if args.threads is not None or device.type == "cpu":
         torch.set_num_threads(args.threads or 1)
@@ -195,9 +198,6 @@ def main(argv: list[str] | None = None) -> int:
     policy, pre, post = build_policy(args.head, preset, table, device, stats)
     if start_weights is not None:
         policy.load_state_dict(start_weights)
-    lr = args.lr if args.lr is not None else preset.lr
-    if lr <= 0:
-        raise SystemExit("--lr must be positive")
     n_params = sum(p.numel() for p in policy.parameters())
     opt = torch.optim.AdamW(policy.parameters(), lr=lr, weight_decay=policy.config.optimizer_weight_decay,
                             fused=device.type == "cuda")
