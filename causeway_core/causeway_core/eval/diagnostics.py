@@ -86,17 +86,12 @@ def gate_trials(label, config, pairs) -> list[TrialSpec]:
 def _run_source(spec: TrialSpec, ctx, steps: int, seed: int | None = None):
     """Bare rollout of ℓ_A from (A, k, r) for ``steps`` steps (torch/numpy seeded by ``seed``,
     default the trial's own seed)."""
-    from causeway_core.eval.methods import build_controller
-    from causeway_core.eval.rollout import Driver, seed_everything
+    from causeway_core.eval.rollout import start_bare
 
-    seed_everything(spec.seed if seed is None else seed)
-    ctx.world.reset(spec.source, spec.init_index, spec.rollout, render=False)
-    controller, _ = build_controller(ctx, "bare")
-    controller.instruct(ctx.library[spec.source].instruction)
-    driver = Driver(ctx, controller, ctx.config.protocol.n_action_steps)
+    driver = start_bare(spec, ctx, spec.source, seed=seed)
     for _ in range(steps):
         driver.step()
-    return controller, driver
+    return driver.controller, driver
 
 
 def candidate_layers(policy) -> list[str]:

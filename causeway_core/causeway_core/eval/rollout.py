@@ -208,10 +208,11 @@ def switch_state_summary(ctx, controller, task_b: str, world) -> dict[str, Any]:
             "gripper_at_switch": float(wobs["gripper"])}
 
 
-def start_bare(spec: TrialSpec, ctx, task: str) -> Driver:
-    """Seed the trial, reset the scene for ``task`` at (k, r) and give it to a bare controller
-    instructed with ℓ_task: the start of every trial (from scratch, or the A phase of a switch)."""
-    seed_everything(spec.seed)
+def start_bare(spec: TrialSpec, ctx, task: str, seed: int | None = None) -> Driver:
+    """Seed the trial (``seed``, default the trial's own), reset the scene for ``task`` at (k, r)
+    and give it to a bare controller instructed with ℓ_task: the start of every trial (from
+    scratch, the A phase of a switch, the source rollout of a diagnostic)."""
+    seed_everything(spec.seed if seed is None else seed)
     ctx.world.reset(task, spec.init_index, spec.rollout, render=False)
     controller, _ = build_controller(ctx, "bare")
     controller.instruct(ctx.library[task].instruction)
