@@ -33,8 +33,7 @@ def main() -> None:
     from causeway_core.eval.trials import TrialSpec
 
     ctx = build_context(ContextSpec(bundle=a.bundle, label=a.label, config=load_eval_config()))
-    spec = TrialSpec.from_dict(dict(kind="scratch", policy=a.label, method="bare", source=None, target="button",
-                                    timing="scratch", init_index=a.init_index, rollout=a.rollout, probe={}))
+    spec = TrialSpec("scratch", a.label, "bare", None, "button", "scratch", a.init_index, a.rollout)
     driver = start_bare(spec, ctx, "button")
     world = ctx.world
     for t in range(a.steps):

@@ -84,14 +84,14 @@ def gate_trials(label, config, pairs) -> list[TrialSpec]:
 
 # ----------------------------------------------------------------------------- helpers
 def _run_source(spec: TrialSpec, ctx, steps: int, seed: int | None = None):
-    """Bare rollout of ℓ_A from (A, k, r) for ``steps`` steps (torch/numpy seeded by ``seed``,
-    default the trial's own seed)."""
+    """The Driver of a bare rollout of ℓ_A from (A, k, r) after ``steps`` steps (torch/numpy seeded
+    by ``seed``, default the trial's own seed)."""
     from causeway_core.eval.rollout import start_bare
 
     driver = start_bare(spec, ctx, spec.source, seed=seed)
     for _ in range(steps):
         driver.step()
-    return driver.controller, driver
+    return driver
 
 
 def candidate_layers(policy) -> list[str]:
@@ -118,7 +118,8 @@ def run_escape(spec: TrialSpec, ctx) -> dict[str, Any]:
     t = int(spec.timing)
     # seeded by (policy, A, k, r) only, as the gate: every probed instruction of one (A, k, r) and
     # step t starts from the same state of one trajectory of A
-    controller, driver = _run_source(spec, ctx, t, seed=gate_source_seed(spec))
+    driver = _run_source(spec, ctx, t, seed=gate_source_seed(spec))
+    controller = driver.controller
     world = ctx.world
     wobs = world.observe(render=False)
     ro = robot_observation(wobs)
