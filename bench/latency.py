@@ -92,6 +92,33 @@ def build_act(device: str):
     return adapter, obs, (lambda: policy.predict_action_chunk(obs)), "act/tiny (K=1)"
 
 
+def compile_blocks(adapter) -> int:
+    """``--compile``: torch.compile (inductor, static shapes) the per-layer blocks of the whole
+    network — every SigLIP encoder layer, and the MLP and both RMSNorms of every Gemma layer of the
+    VLM and of the action expert. Applied once to the shared model, so bare and Causeway run the same
+    compiled kernels. The layers' own ``forward`` (attention with the KV cache, the write hook at
+    the site layer) stays eager; the CUDA graphs of ``--modes graphs`` then capture the compiled
+    kernels. Compiled backward kernels take no vmapped (batched) gradients, so ``--compile`` needs
+    ``--vjp per_channel``. Returns the number of compiled blocks."""
+    import torch._functorch.config as functorch_config
+
+    functorch_config.donated_buffer = False  # the per-channel VJPs backward the graph more than once
+    torch._dynamo.config.cache_size_limit = 512  # one entry per (block, grad mode, shape): ~100 in all
+    torch._dynamo.config.accumulated_cache_size_limit = 4096
+    pwe = adapter.model.paligemma_with_expert
+    n = 0
+    for layer in pwe.paligemma.model.vision_tower.vision_model.encoder.layers:
+        layer.forward = torch.compile(layer.forward, dynamic=False)
+        n += 1
+    for layers in (pwe.paligemma.model.language_model.layers, pwe.gemma_expert.model.layers):
+        for layer in layers:
+            for name in ("mlp", "input_layernorm", "post_attention_layernorm"):
+                block = getattr(layer, name)
+                block.forward = torch.compile(block.forward, dynamic=False)
+                n += 1
+    return n
+
+
 def time_loop(fn: Callable[[], object], device: torch.device, n: int, warmup: int,
               reset_peak: bool = True) -> tuple[list[float], int]:
     for _ in range(warmup):
@@ -180,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--modes", default="eager",
                     help="comma-separated: eager (LeRobot's predict_action_chunk vs WriteEngine), "
                          "graphs (both sides one CUDA graph each; pi05 on CUDA only)")
+    ap.add_argument("--compile", action="store_true",
+                    help="torch.compile the network's per-layer blocks first (both sides; compile_blocks)")
     ap.add_argument("--json", default=None, help="write the figures here")
     args = ap.parse_args(argv)
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
@@ -191,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     device = torch.device(args.device)
     size = args.size or ("full" if device.type == "cuda" else "tiny")
     dtype = args.dtype or ("bfloat16" if device.type == "cuda" else "float32")
+    if args.compile and args.vjp != "per_channel":
+        ap.error("--compile needs --vjp per_channel (inductor's backward kernels cannot take vmapped gradients)")
     if "graphs" in modes and (device.type != "cuda" or args.policy != "pi05"):
         ap.error("--modes graphs needs --policy pi05 on a CUDA device")
     if device.type == "cuda":
@@ -201,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         adapter, obs, bare, label = build_act(args.device)
     build_s = time.perf_counter() - t_build
+    compiled = compile_blocks(adapter) if args.compile else 0
     engine = WriteEngine(adapter, WriteEngineConfig(vjp=args.vjp))
     weights = torch.cuda.memory_allocated(device) if device.type == "cuda" else -1
     med = lambda xs: statistics.median(xs) * 1e3  # noqa: E731  ms
@@ -214,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         "K": adapter.num_decoding_steps,
         "H": adapter.chunk_length,
         "vjp": args.vjp,
+        "compiled_blocks": compiled,
         "build_s": round(build_s, 1),
         "weights_gib": gib(weights),
     }
