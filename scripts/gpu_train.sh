@@ -9,7 +9,7 @@
 #                                    tables can be staged into /tmp by earlier calls on the same warm
 #                                    machine; CARRY=/tmp/stage reads wheels and embeddings there too)
 #   .carry/instruction_embeddings.json  frozen MiniLM vectors of the dataset's instructions
-# Preparing .carry/ here (what produced the committed checkpoints):
+# Preparing .carry/ here for one dataset (what produced the heads of b1c392c):
 #   pip download --no-deps -d .carry/wheels lerobot==0.6.1 transformers==5.5.4 tokenizers==0.22.2 \
 #       draccus==0.11.6 gymnasium==1.4.0 mergedeep==1.3.4 termcolor==3.4.0 toml==0.10.2 farama-notifications==0.0.6
 #   python -c "from causeway_core.policies.sim_vla.training_data import load_frame_table as f; \
@@ -18,22 +18,24 @@
 #       from causeway_core.tasks import load_task_library as L; \
 #       E.encode(sorted({t for k in L().values() for t in k.phrasings()})); E.save('.carry/instruction_embeddings.json')"
 # then, with the device tool: run `bash scripts/gpu_train.sh 400` carrying .carry (≤ 64 MiB in all).
-# The grasp-aim + DART demos (2 x 120 episodes, docs/results/README.md) are too large for one call:
-#   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002
+# What produced the committed checkpoints (2026-12-17): three datasets of 120 episodes each, the
+# grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30 (docs/results/README.md),
+#   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002   # S = 10, 20
+#   causeway collect --out data/sim_demos_s30 --seed 30
+# read into frame tables that keep the images of every k-th step (every frame's action stays):
 #   python -c "from causeway_core.policies.sim_vla.training_data import load_frame_table as f; \
-#       f('data/sim_demos_s$S', 80).with_observation_stride(3).save('.carry/stage$N/frames_s${S}_stride3.pt')"
-#   for S=10 N=1 and S=20 N=2 (≈ 41 MiB each at stride 3, 57 at stride 2, 91 with every frame).
-#   The checkout itself is 36 MiB, 24 of them the committed checkpoints, which training does not read: `git rm -r --cached checkpoints` and `/checkpoints/`
-#   in .git/info/exclude for the two calls (then `git reset -- checkpoints`). Call 1 carries
-#   .carry/stage1 (table 1, embeddings, the wheels without transformers/tokenizers, which lerobot's
-#   core does not need) and copies it to /tmp/stage; call 2, at once (the machine stays warm 30 s),
-#   carries .carry/stage2 and runs CARRY=/tmp/stage FRAMES="/tmp/stage/… /tmp/stage/…" bash scripts/gpu_train.sh 480.
-# Fine-tuning the committed flow head on both of them fits one call (2026-12-17, sizes measured):
-# stride 6 (22 MB each), the checkpoint's files minus reentry/ in .carry/one/init/flow (7.6 MB),
-# wheels + embeddings (2.4 MB), the checkout without checkpoints/ and docs/results/ (6.4 MB; both
-# `git rm -r --cached` and excluded as above) = 60 MB; carry .carry/one and run
-#   CARRY=.carry/one HEADS=flow INIT_FROM=.carry/one/init LR=1e-4 \
-#     FRAMES=".carry/one/frames_s10_stride6.pt .carry/one/frames_s20_stride6.pt" bash scripts/gpu_train.sh 90
+#       f('data/sim_demos_s$S', 80, num_workers=1).with_observation_stride(K).save('.carry/tables/frames_s${S}_stride$K.pt')"
+#   (S, K) = (10, 3) 43 MB, (20, 4) 32 MB, (30, 6) 22 MB; 80-px images with DART noise compress little
+#   (a whole dataset is 91-94 MB). The device carries at most 64 MiB per call, checkout included, so
+#   the checkout goes without checkpoints/ and docs/results/ (6.4 MB; `git rm -r --cached` both, list
+#   them in .git/info/exclude, `git reset -- checkpoints docs/results` afterwards) and the tables go in
+#   two calls on one warm machine (it stays 30 s after a call): call 1 carries
+#   .carry/one/{wheels,instruction_embeddings.json} and the s10 table and copies them to /tmp/stage;
+#   call 2, at once, carries the other two tables (+ wheels and embeddings again) and runs
+#     CARRY=.carry/one FRAMES="/tmp/stage/frames_s10_stride3.pt .carry/tables/frames_s20_stride4.pt \
+#       .carry/tables/frames_s30_stride6.pt" bash scripts/gpu_train.sh 470
+#   (.carry/one/ holding wheels/ and instruction_embeddings.json). 10.0-10.2k steps x 256 per head, 440 s.
+# Fine-tuning a checkpoint instead: INIT_FROM=<dir holding <head>/> LR=1e-4 (causeway train --init-from).
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail

@@ -1,1 +1,0 @@
-gain_profile: flow
