@@ -1,10 +1,10 @@
 """Trace one from-scratch button trial: TCP minus the button's pose (mm) and the executed action's
-translation (mm per step), every 5 steps (issue 6 diagnosis of the fine-tuned flow head).
+translation (mm per step), every ``--every`` steps (issue 6 diagnosis of the button failures).
 
 The trial is the harness's own (``start_bare`` + ``Driver``), so LABEL matters: the trial seed, and
 with it the flow head's sampling noise, is derived from the spec, policy label included.
 
-    python scripts/button_trace.py checkpoints/sim/flow_dart 1 0 flow-dart-ft
+    python scripts/button_trace.py checkpoints/sim/flow 4 0 mix360-flow
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ def main() -> None:
     p.add_argument("rollout", type=int)
     p.add_argument("label", help="policy label of the trial (it sets the trial's seed)")
     p.add_argument("--steps", type=int, default=120)
+    p.add_argument("--every", type=int, default=5, help="print every N steps")
     a = p.parse_args()
 
     from causeway_core.eval.config import load_eval_config
@@ -41,8 +42,8 @@ def main() -> None:
         tcp, _ = world.ee_pose()
         button, _ = world.object_pose("button")
         pressed = world.success("button")
-        if t % 5 == 0 or pressed:
-            print(f"step {t:3d} tcp-button {np.round((tcp - button) * 1000, 1)} mm  "
+        if t % a.every == 0 or pressed:
+            print(f"step {t:3d} tcp-button {np.round((tcp - button) * 1000, 1)} mm  tcp z {tcp[2] * 1000:.1f} mm  "
                   f"action xyz {np.round(driver.last_action[:3] * 1000, 2)} mm  pressed={pressed}")
         if pressed:
             break
