@@ -5,24 +5,24 @@ adapter_options:
   - 3
 criterion: max median cos(write-induced motion, u^p) at gated states
 n_gate_trials: 336
-n_gated_states: 95
+n_gated_states: 99
 gated: "probe step >= 30 and |\u0394a| <= 0.1 x its step-0 value"
-step0_median_delta_a_m: 0.008291940670460463
+step0_median_delta_a_m: 0.009024787228554487
 fallback: null
 per_layer:
   model.decoder.blocks.0:
-    median_write_alignment: 0.5890438546974905
-    median_write_response_m: 0.012873481027781963
-    median_delta_h_rel: 0.16741688217396222
+    median_write_alignment: 0.5689022595353577
+    median_write_response_m: 0.012282784096896648
+    median_delta_h_rel: 0.14755208628898278
   model.decoder.blocks.1:
-    median_write_alignment: 0.7317334113755628
-    median_write_response_m: 0.01051769033074379
-    median_delta_h_rel: 0.1109844635879325
+    median_write_alignment: 0.7700597637823424
+    median_write_response_m: 0.009130037389695644
+    median_delta_h_rel: 0.08617421292339905
   model.decoder.blocks.2:
-    median_write_alignment: 0.8340294649134196
-    median_write_response_m: 0.010353995487093925
-    median_delta_h_rel: 0.0853742101989626
+    median_write_alignment: 0.844125670026925
+    median_write_response_m: 0.009555374272167683
+    median_delta_h_rel: 0.05373980512653318
   model.decoder.blocks.3:
-    median_write_alignment: 0.859734695989513
-    median_write_response_m: 0.01118203904479742
-    median_delta_h_rel: 0.06544391792965279
+    median_write_alignment: 0.8516573481984835
+    median_write_response_m: 0.010470591485500336
+    median_delta_h_rel: 0.03913092845514057
