@@ -41,7 +41,6 @@
 set -euo pipefail
 budget="${1:-420}"
 heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
-# INIT_FROM=checkpoints/sim LR=1e-4: fine-tune each head's committed checkpoint (causeway train --init-from)
 out="${OUT:-/tmp/out}"
 mkdir -p "$out" /tmp/site
 carry="${CARRY:-.carry}"
