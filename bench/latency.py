@@ -14,6 +14,8 @@ same attention implementation (LeRobot forces "eager"). Medians over ``--chunks`
 ``--warmup``; peak memory per side from ``torch.cuda.max_memory_allocated`` after a reset.
 
 ``--size tiny`` builds the tiny real-class configs (CPU mode); ``--policy act`` the tiny ACT.
+``--compile`` (with ``--vjp per_channel``) torch.compiles the per-layer blocks of both sides first
+(:func:`compile_blocks`).
 """
 
 from __future__ import annotations
