@@ -216,24 +216,53 @@ def _swaps(files) -> list[tuple[int, object]]:
     return [(t, msg) for (t, msg), (_, before) in zip(status[1:], status) if msg.chunk_index > before.chunk_index]
 
 
+def _decodes(monkeypatch, bag: Path, bundle: Path):
+    """Re-decode ``bag``: (report, the number of control steps (``observe``) before each decode)."""
+    from causeway_core.controller import CausewayController
+    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+
+    steps, at_decode = [0], []
+    observe, plan = CausewayController.observe, CausewayController.plan
+
+    def counted_observe(self, obs):
+        steps[0] += 1
+        return observe(self, obs)
+
+    def counted_plan(self, obs, seed=None):
+        at_decode.append(steps[0])
+        return plan(self, obs, seed)
+
+    monkeypatch.setattr(CausewayController, "observe", counted_observe)
+    monkeypatch.setattr(CausewayController, "plan", counted_plan)
+    report = redecode(bag, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
+    monkeypatch.undo()
+    return report, at_decode
+
+
 @slow
-def test_redecode_settles_a_swap_logged_before_a_tick_that_ran_on_the_old_chunk(session, tmp_path):
+def test_redecode_settles_swaps_logged_before_the_tick_that_preceded_them(session, tmp_path, monkeypatch):
     """A tick reads the chunk cursor, then computes and publishes its command; on a loaded CPU the
     inference thread can swap the next chunk in and publish its status in between, so the bag
     logs the swap before a command made from the old chunk (CI, 2026-12-16: one chunk shifted by
-    an action, 10 of 48 commands diverged). Here the first status of a chunk is moved to 10 ms
-    before the recorded tick that preceded its swap: the recorded commands settle the order."""
+    an action, 10 of 48 commands diverged). Here the first status of every chunk after the first is
+    moved to 10 ms before the recorded tick that preceded its swap. That tick either ran on the old
+    chunk after asking for the new one (a decode slower than a tick: the recorded commands settle
+    the order) or is the tick that asked for it: then the chunk came after it and is decoded from
+    that tick's schedule step, as the node did (CI, 2026-12-17: decoded one step early, 10 of 48
+    diverged). Every chunk is decoded after as many control steps as from the recorded order."""
     from causeway_ros.bag.reader import iter_messages, resolve_files
-    from causeway_ros.bag.redecode import RedecodeConfig, redecode
 
     bag, _env, bundle = session
     files = resolve_files(bag)
-    t_swap, _ = _swaps(files)[2]
-    t_tick = max(m.log_time_ns for m in iter_messages(files, [ARM]) if m.log_time_ns < t_swap)
-    early = _retimed(bag, tmp_path / "early_swap", {("/causeway/status", t_swap): t_tick - 10_000_000})
-    report = redecode(early, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
-    assert report.passed, report.summary()
-    assert report.chunks["swaps_settled_by_commands"] >= 1, report.summary()
+    arm = [m.log_time_ns for m in iter_messages(files, [ARM])]
+    moved = {("/causeway/status", t_swap): max(t for t in arm if t < t_swap) - 10_000_000
+             for t_swap, _ in _swaps(files)[1:]}
+    recorded, recorded_decodes = _decodes(monkeypatch, bag, bundle)
+    early, early_decodes = _decodes(monkeypatch, _retimed(bag, tmp_path / "early_swaps", moved), bundle)
+    assert recorded.passed and early.passed, early.summary()
+    ch = early.chunks
+    assert ch["swaps_settled_by_commands"] + ch["swaps_after_the_tick_that_asked"] >= len(moved) >= 4, early.summary()
+    assert early_decodes == recorded_decodes
 
 
 @slow

@@ -29,7 +29,9 @@ one /clock step shares a log time, whether a camera frame of the decode's step h
 and whether a swap logged within ``SWAP_LAG_S`` of a tick, just after or just before it (the
 recorder's lag, the same /clock step, or a tick that read the cursor before the swap and
 published after it), came before it in the node. The report counts these (``swaps_settled_by_commands``,
-``ticks_by_joint_state_read``). The skip at a swap is the node's own (status ``skipped_actions``).
+``ticks_by_joint_state_read``). A swap logged just before the tick that asked for its chunk came
+after that tick (a chunk is decoded after it is asked for, from that tick's schedule step):
+``swaps_after_the_tick_that_asked``. The skip at a swap is the node's own (status ``skipped_actions``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
 (``causeway_run``), overridden by the caller. :mod:`.divergence` compares and decides.
@@ -231,6 +233,7 @@ class _OfflineNode:
         self.chunks = 0
         self.plan_errors: list[str] = []
         self.swaps_settled = 0  # chunks whose decode or swap order the recorded commands settled
+        self.swaps_postponed = 0  # swaps logged before the tick that asked for their chunk (see _run)
         self.input_gaps = 0  # snapshots the node found fresh whose inputs look stale in the bag (snapshot)
         self.tick_reads = [0] * TICK_JOINT_CANDIDATES  # ticks that read the newest joint state, the one before
         self.timer_skips = 0  # silent grid slots where the node had an action to send (see would_command)
@@ -324,6 +327,13 @@ class _OfflineNode:
         best = min(candidates, key=lambda i: self._command_error(rec.joint_q[i], action, recorded_q))
         self.tick_reads[last - best] += 1
         return best
+
+    def asks_at_next_tick(self) -> bool:
+        """A tick now that executes an action asks for the next chunk (the ``_request`` calls of
+        :meth:`tick`): no chunk yet, the chunk used up, or its last action to execute."""
+        cursor = self.cursor
+        return (cursor is None or cursor.index >= len(cursor.chunk)
+                or cursor.index + 1 - cursor.skipped >= self.n_action_steps)
 
     def would_command(self) -> bool:
         """A tick now would send something: an action of the chunk in use, or a new hold. The node
@@ -499,6 +509,7 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
                 "plan_errors": len(node.plan_errors), "plan_error_examples": node.plan_errors[:3],
                 "compared": agreement["compared"], "phase_agree": agreement["phase"],
                 "mode_compared": agreement["mode_compared"], "mode_agree": agreement["mode"], "swaps_settled_by_commands": node.swaps_settled,
+                "swaps_after_the_tick_that_asked": node.swaps_postponed,
                 "ticks_by_joint_state_read": node.tick_reads, "ticks_the_node_skipped": node.timer_skips})
 
 
@@ -544,6 +555,7 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
 
     swapped: set[int] = set()
     deferred: set[int] = set()  # swaps logged just before a recorded tick: settled at that tick
+    postponed: dict[float, int] = {}  # tick time -> swap logged just before the tick that asked for its chunk
 
     def do_swap(plan, index: int, t: float, skip: int) -> None:
         swap = swaps[index]
@@ -568,14 +580,18 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
                 index += 1
             if index in swapped:
                 continue  # swapped in before its tick, below
+            following = next_recorded_tick(t)
+            tick_follows = (following is not None and isinstance(following[1], np.ndarray)
+                            and following[0] - t <= SWAP_LAG_S)
+            if not ready and not node.pending and tick_follows and node.asks_at_next_tick():
+                postponed[following[0]] = index  # its chunk is asked for at that tick: swapped in after it
+                continue
             candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start),
                                              decoded_in_node=True)
             ready = []
             if not candidates:  # (a chunk not asked for at a tick, e.g. ~/resume, is decoded as of its start)
                 continue
-            following = next_recorded_tick(t)
-            if (index not in settled and following is not None and isinstance(following[1], np.ndarray)
-                    and following[0] - t <= SWAP_LAG_S):
+            if index not in settled and tick_follows:
                 ready = candidates  # that tick may have read the cursor before the swap in the node
                 deferred.add(index)
                 continue
@@ -603,10 +619,18 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             comparison.add(recorded_q, out, rec.gripper[g][1] if g is not None else None)
         if node.requested:
             if rec.status:
-                k = bisect.bisect_left(swap_t, t)
+                k = postponed.get(t, bisect.bisect_left(swap_t, t))
                 ready = node.plans(t, joint_near=swaps[k].stamp_for(t) if k < len(swaps) else None,
                                    decoded_in_node=k < len(swaps))
             else:  # modelled timing: the chunk is ready at once
                 for plan in node.plans(t)[:1]:
                     node.swap(plan, t, node.modelled_skip(plan, t))
+        if t in postponed:
+            swap = swaps[index := postponed.pop(t)]
+            candidates = ready or node.plans(swap.start, joint_near=swap.stamp_for(swap.start), decoded_in_node=True)
+            if candidates:
+                plan, _first, skip = node.settle_swap(candidates, swap, t, None, next_recorded_tick(t))
+                do_swap(plan, index, t, skip)
+                node.swaps_postponed += 1
+            ready = []
     return comparison, agreement
