@@ -17,8 +17,11 @@ another task holding the wrong object):
   CARRY    above the destination, held object's offset compensated
   LOWER    to the place height
   OPEN     release
+  PRESS    (button) keep pushing for ``press_hold_steps`` after the cap latched
   DEPART   up, then DONE (hold still)
-Button: ABOVE (gripper closing on the way) -> DESCEND (press) -> DEPART.
+Button: ABOVE (gripper closing on the way) -> DESCEND -> PRESS -> DEPART. The demos lift only
+after the cap is pushed on past the latch: a policy that lifted as soon as the latch was reached
+took the decision one step early in 6-8 of 24 trials (4.5 of 6 mm travel; docs/results/README.md).
 Timing (10 Hz): the grasp closes around policy steps 45-60 from the home pose and tasks finish
 within ~150 steps (measured in bench/expert_success.py).
 """
@@ -49,6 +52,7 @@ class ExpertConfig:
     bowl_grasp_dz: float = -0.011 # TCP z relative to the bowl centre
     corn_grasp_dz: float = -0.018 # TCP z relative to the cob centre
     press_depth: float = 0.011    # m, TCP below the cap's rest top (closed fingertips ~ TCP-2.5 mm)
+    press_hold_steps: int = 2     # steps of pushing on after the cap latched (6 of its 12 mm travel)
     place_drop: float = 0.008     # m, object bottom above the support at release
     drawer_drop: float = 0.012    # m, cob bottom above the tray wall top at release
     close_steps: int = 7          # steps of g=1 before checking the grasp
@@ -221,7 +225,7 @@ class ScriptedExpert:
             a, reached = self._goto(world, target, r_down(yaw), g_travel, cfg.v_fine)
             if self.task == "button":
                 if world.button_pressed:
-                    self._set("DEPART")
+                    self._set("PRESS")
                 elif self.phase_steps > 40:
                     self._set("RETREAT")  # could not press: start over from above
                 else:
@@ -276,6 +280,12 @@ class ScriptedExpert:
         if self.phase == "OPEN":
             if self.phase_steps <= cfg.open_steps:
                 return np.array([0, 0, 0, 0, 0, 0, 0.0])
+            self._set("DEPART")
+
+        if self.phase == "PRESS":
+            if self.phase_steps < cfg.press_hold_steps:
+                target, yaw = self._grasp_target(world)
+                return self._goto(world, target, r_down(yaw), 1.0, cfg.v_fine)[0]
             self._set("DEPART")
 
         if self.phase == "DEPART":
