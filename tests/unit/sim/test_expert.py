@@ -37,6 +37,28 @@ def test_expert_solves_task(world, task, init_index):
         assert 40 <= e.grasp_step <= 70
 
 
+def test_expert_pushes_on_after_the_button_latched(world):
+    """The lift comes ``press_hold_steps`` steps after the latch, with the cap pushed further down
+    than it was when it latched (a policy that lifts a step early still presses)."""
+    from sim_bridge.expert import ScriptedExpert
+
+    world.reset("button", 4, 3)
+    e = ScriptedExpert()
+    e.reset("button")
+    rest_z = world.object_pose("button")[0][2]
+    phases, cap_drop = [], []
+    for _ in range(120):
+        world.step(e.act(world))
+        phases.append(e.phase)
+        cap_drop.append(rest_z - world.object_pose("button")[0][2])
+        if e.phase == "DEPART":
+            break
+    latch = phases.index("PRESS") - 1  # the step whose motion latched the cap (seen by the next act)
+    assert phases.count("PRESS") == e.cfg.press_hold_steps and phases[-1] == "DEPART"
+    assert cap_drop[latch] > world.layout.success["button_pressed_travel"]
+    assert cap_drop[-2] > cap_drop[latch] + 0.001  # pushed on by more than a millimetre before the lift
+
+
 def test_expert_starts_mid_task_holding_the_wrong_object(world):
     """Switch corn -> plate right after the corn is lifted: release it, then do the plate task."""
     from sim_bridge.expert import ScriptedExpert
