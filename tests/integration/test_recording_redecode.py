@@ -217,26 +217,33 @@ def _swaps(files) -> list[tuple[int, object]]:
 
 
 def _decodes(monkeypatch, bag: Path, bundle: Path):
-    """Re-decode ``bag``: (report, the number of control steps (``observe``) before each decode)."""
+    """Re-decode ``bag``: (report, for each chunk swapped in, the number of control steps
+    (``observe``) before its decode)."""
     from causeway_core.controller import CausewayController
-    from causeway_ros.bag.redecode import RedecodeConfig, redecode
+    from causeway_ros.bag.redecode import RedecodeConfig, _OfflineNode, redecode
 
-    steps, at_decode = [0], []
-    observe, plan = CausewayController.observe, CausewayController.plan
+    steps, decoded_after, swapped = [0], {}, []
+    observe, plan, swap = CausewayController.observe, CausewayController.plan, _OfflineNode.swap
 
     def counted_observe(self, obs):
         steps[0] += 1
         return observe(self, obs)
 
     def counted_plan(self, obs, seed=None):
-        at_decode.append(steps[0])
-        return plan(self, obs, seed)
+        out = plan(self, obs, seed)
+        decoded_after[id(out)] = steps[0]
+        return out
+
+    def counted_swap(self, chunk_plan, t, skip):
+        swapped.append(decoded_after[id(chunk_plan)])
+        return swap(self, chunk_plan, t, skip)
 
     monkeypatch.setattr(CausewayController, "observe", counted_observe)
     monkeypatch.setattr(CausewayController, "plan", counted_plan)
+    monkeypatch.setattr(_OfflineNode, "swap", counted_swap)
     report = redecode(bag, RedecodeConfig(policy=bundle, tolerance_rad=SAME_RAD, gripper_tolerance=SAME_RAD))
     monkeypatch.undo()
-    return report, at_decode
+    return report, swapped
 
 
 @slow
@@ -249,7 +256,8 @@ def test_redecode_settles_swaps_logged_before_the_tick_that_preceded_them(sessio
     chunk after asking for the new one (a decode slower than a tick: the recorded commands settle
     the order) or is the tick that asked for it: then the chunk came after it and is decoded from
     that tick's schedule step, as the node did (CI, 2026-12-17: decoded one step early, 10 of 48
-    diverged). Every chunk is decoded after as many control steps as from the recorded order."""
+    diverged). Every chunk swapped in is decoded after as many control steps as from the
+    recorded order."""
     from causeway_ros.bag.reader import iter_messages, resolve_files
 
     bag, _env, bundle = session

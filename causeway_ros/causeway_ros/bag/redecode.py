@@ -29,9 +29,9 @@ one /clock step shares a log time, whether a camera frame of the decode's step h
 and whether a swap logged within ``SWAP_LAG_S`` of a tick, just after or just before it (the
 recorder's lag, the same /clock step, or a tick that read the cursor before the swap and
 published after it), came before it in the node. The report counts these (``swaps_settled_by_commands``,
-``ticks_by_joint_state_read``). A swap logged just before the tick that asked for its chunk came
-after that tick (a chunk is decoded after it is asked for, from that tick's schedule step):
-``swaps_after_the_tick_that_asked``. The skip at a swap is the node's own (status ``skipped_actions``).
+``ticks_by_joint_state_read``). A swap logged just before the tick that would ask for its chunk,
+where that tick's recorded command is the old chunk's next action, came after that tick (a chunk
+is decoded after it is asked for, from that tick's schedule step): ``swaps_after_the_tick_that_asked``. The skip at a swap is the node's own (status ``skipped_actions``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
 (``causeway_run``), overridden by the caller. :mod:`.divergence` compares and decides.
@@ -335,6 +335,17 @@ class _OfflineNode:
         return (cursor is None or cursor.index >= len(cursor.chunk)
                 or cursor.index + 1 - cursor.skipped >= self.n_action_steps)
 
+    def old_chunk_sent(self, tick, plans: list, swap) -> bool:
+        """The recorded command of ``tick`` = (time, q) is the chunk in use's next action rather than
+        the first action of ``plans`` (the swap's chunk, decoded as of its start): the tick ran on
+        the old chunk, so a swap logged just before it came after it in the node."""
+        cursor = self.cursor
+        if cursor is None or cursor.index >= len(cursor.chunk):
+            return False
+        first = min(self.command_error(tick[0], plan.chunk[min(int(swap.status.skipped_actions), len(plan.chunk) - 1)],
+                                       tick[1]) for plan in plans)
+        return self.command_error(tick[0], cursor.chunk[cursor.index], tick[1]) < first
+
     def would_command(self) -> bool:
         """A tick now would send something: an action of the chunk in use, or a new hold. The node
         stays silent at a tick only before its first chunk or while it holds for an unchanged
@@ -583,11 +594,12 @@ def _run(node: _OfflineNode, rec: _Recording) -> tuple[TickComparison, dict[str,
             following = next_recorded_tick(t)
             tick_follows = (following is not None and isinstance(following[1], np.ndarray)
                             and following[0] - t <= SWAP_LAG_S)
-            if not ready and not node.pending and tick_follows and node.asks_at_next_tick():
-                postponed[following[0]] = index  # its chunk is asked for at that tick: swapped in after it
-                continue
             candidates = ready or node.plans(payload.start, joint_near=payload.stamp_for(payload.start),
                                              decoded_in_node=True)
+            if (not ready and candidates and tick_follows and node.asks_at_next_tick()
+                    and node.old_chunk_sent(following, candidates, payload)):
+                postponed[following[0]] = index  # its chunk is asked for at that tick: swapped in after it
+                continue
             ready = []
             if not candidates:  # (a chunk not asked for at a tick, e.g. ~/resume, is decoded as of its start)
                 continue
