@@ -200,6 +200,11 @@ def node_parameters(files, overrides: dict[str, Any]) -> tuple[dict[str, Any], s
 
 # ---------------------------------------------------------------------------------- the node, offline
 
+def _skip(plan, swap) -> int:
+    """Actions of ``plan`` the node skipped when it swapped the chunk in (status ``skipped_actions``)."""
+    return min(int(swap.status.skipped_actions), len(plan.chunk) - 1)
+
+
 @dataclass
 class _Cursor:  # PolicyNode._ChunkCursor
     chunk: np.ndarray
@@ -342,8 +347,7 @@ class _OfflineNode:
         cursor = self.cursor
         if cursor is None or cursor.index >= len(cursor.chunk):
             return False
-        first = min(self.command_error(tick[0], plan.chunk[min(int(swap.status.skipped_actions), len(plan.chunk) - 1)],
-                                       tick[1]) for plan in plans)
+        first = min(self.command_error(tick[0], plan.chunk[_skip(plan, swap)], tick[1]) for plan in plans)
         return self.command_error(tick[0], cursor.chunk[cursor.index], tick[1]) < first
 
     def would_command(self) -> bool:
@@ -437,7 +441,7 @@ class _OfflineNode:
         after or before it (``this_q``: either came first in the node); then the recorded commands
         of this tick and the next (``next_tick`` = (time, q)) decide. Counted in ``swaps_settled``."""
         tied = isinstance(this_q, np.ndarray)
-        options = [(plan, first, min(int(swap.status.skipped_actions), len(plan.chunk) - 1)) for plan in plans
+        options = [(plan, first, _skip(plan, swap)) for plan in plans
                    for first in ((False, True) if tied else (False,))]
         if len(options) == 1 or next_tick is None:
             return options[0]
