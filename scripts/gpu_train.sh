@@ -18,9 +18,9 @@
 #       from causeway_core.tasks import load_task_library as L; \
 #       E.encode(sorted({t for k in L().values() for t in k.phrasings()})); E.save('.carry/instruction_embeddings.json')"
 # then, with the device tool: run `bash scripts/gpu_train.sh 400` carrying .carry (≤ 64 MiB in all).
-# What produced the committed flow and diffusion checkpoints (2026-12-17; parallel was then
-# fine-tuned on the CPU, see its TRAINING.md): three datasets of 120 episodes each, the
-# grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30 (docs/results/README.md),
+# What produced the committed diffusion checkpoint and the bases of parallel and flow (2026-12-17;
+# those two were then fine-tuned on the CPU, see their TRAINING.md): three datasets of 120
+# episodes each, the grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30 (docs/results/README.md),
 # collected before the expert's PRESS phase (33a3ceb); the same commands now give the PRESS demos,
 #   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002   # S = 10, 20
 #   causeway collect --out data/sim_demos_s30 --seed 30
