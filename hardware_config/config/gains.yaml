@@ -11,16 +11,19 @@
 # take the smallest α whose median change of J^c reaches the target (position +0.10 m, approach
 # +0.30 rad, roll +0.30 rad, gripper +4.0 on the chunk sums; the largest α on the ladder when
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
-# 2026-12-17; docs/results/policies/calibration_<head>.json), at the rule's value but for flow's
-# gripper (below); `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's
+# 2026-12-17, parallel and flow then fine-tuned on the PRESS demos;
+# docs/results/policies/calibration_<head>.json), at the rule's value but for flow's position
+# and gripper (below); `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's
 # checkpoint before use.
 profiles:
-  flow:        # calibration_flow.json
-    position: 8.0   # median ΔJ^p 0.20 m at 8 (0.099 at 4)
-    approach: 32.0  # 0.12 rad at 32 (0.07 at 16): target not reached, the largest α
-    roll_max: 8.0   # 0.71 rad at 8 (0.18 at 4)
-    gripper: 8.0    # 17 at 8, 6.7 at 4 (2.4 at 2). The rule gives 4, but at 4 the ROS demo (plate → button)
-                    # stayed in RELEASE for 11 s and did not re-enter; 8 as for the previous flow head
+  flow:        # calibration_flow.json (the PRESS fine-tune)
+    position: 8.0   # median ΔJ^p 0.1005 m at 4, 0.20 at 8. The rule gives 4 by 0.5 mm, but at 4 none of 24
+                    # probe switches into the button at step 30 re-entered (at 8: 12 handed off, 6 pressed;
+                    # docs/results/sweep/causeway_probe_press*.jsonl); 8 as for the previous flow head
+    approach: 32.0  # 0.12 rad at 32 (0.08 at 16): target not reached, the largest α
+    roll_max: 8.0   # 0.80 rad at 8 (0.19 at 4)
+    gripper: 8.0    # 17 at 8, 6.9 at 4 (2.5 at 2). The rule gives 4, but at 4 the ROS demo (plate → button)
+                    # of an earlier flow head stayed in RELEASE for 11 s and did not re-enter; kept at 8
   parallel:    # calibration_parallel.json
     position: 16.0  # 0.15 m at 16 (0.08 at 8)
     approach: 32.0  # 0.04 rad at 32: target not reached
