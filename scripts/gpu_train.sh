@@ -20,7 +20,8 @@
 # then, with the device tool: run `bash scripts/gpu_train.sh 400` carrying .carry (≤ 64 MiB in all).
 # What produced the committed diffusion checkpoint and the bases of parallel and flow (2026-12-17;
 # those two were then fine-tuned on the CPU, see their TRAINING.md): three datasets of 120
-# episodes each, the grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30 (docs/results/README.md),
+# episodes each, the grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30
+# (docs/results/README.md),
 # collected before the expert's PRESS phase (33a3ceb); the same commands now give the PRESS demos,
 #   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002   # S = 10, 20
 #   causeway collect --out data/sim_demos_s30 --seed 30
@@ -44,10 +45,9 @@ set -euo pipefail
 budget="${1:-420}"
 heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
 out="${OUT:-/tmp/out}"
-ck="${CK:-/tmp/ck}"                         # CK=/tmp/ck2 lets a second run train beside the first
 mkdir -p "$out" /tmp/site
 carry="${CARRY:-.carry}"
-[ -d /tmp/site/lerobot ] || python3 -m pip install -q --no-index --no-deps --target /tmp/site "$carry"/wheels/*.whl
+python3 -m pip install -q --no-index --no-deps --target /tmp/site "$carry"/wheels/*.whl
 python3 -c "import cv2" 2>/dev/null || { mkdir -p /tmp/shim; echo '# shim: lerobot.policies imports cv2 (groot); training never calls it' > /tmp/shim/cv2.py; }
 export PYTHONPATH="/tmp/site:$PWD/causeway_core:/tmp/shim" HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -56,7 +56,7 @@ pids=()
 for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
-    --output "$ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
+    --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
@@ -65,6 +65,6 @@ status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
 for head in $heads; do  # the trained files only: unpacked over checkpoints/sim/<head>, they leave the
-  tar -C "$ck" -cf "$out/ck_$head.tar" "checkpoints/sim/$head"  # bundle's causeway.yaml and reentry/ as they are
+  tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"  # bundle's causeway.yaml and reentry/ as they are
 done
 exit $status
