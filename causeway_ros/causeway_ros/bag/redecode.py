@@ -31,7 +31,8 @@ recorder's lag, the same /clock step, or a tick that read the cursor before the 
 published after it), came before it in the node. The report counts these (``swaps_settled_by_commands``,
 ``ticks_by_joint_state_read``). A swap logged just before the tick that would ask for its chunk,
 where that tick's recorded command is the old chunk's next action, came after that tick (a chunk
-is decoded after it is asked for, from that tick's schedule step): ``swaps_after_the_tick_that_asked``. The skip at a swap is the node's own (status ``skipped_actions``).
+is decoded after it is asked for, from that tick's schedule step):
+``swaps_after_the_tick_that_asked``. The skip at a swap is the node's own (status ``skipped_actions``).
 
 Node parameters: ``policy_node.yaml``, overridden by the run parameters in the bag's metadata
 (``causeway_run``), overridden by the caller. :mod:`.divergence` compares and decides.
