@@ -340,11 +340,17 @@ def test_redecode_cli_json_exit_codes_and_bad_input(session, tmp_path, capsys):
     assert "cannot load policy bundle" in capsys.readouterr().err
 
     # The recorder subscribed to the status late (the node's echo of the instruction and its first
-    # chunks' statuses are missing): a bad-input error, not a divergence of the policy.
+    # chunks' statuses are missing): a bad-input error, not a divergence of the policy. The cut is
+    # after the fifth MOTION command: holds can come first (CI once had one a second before the
+    # first move, and a cut one second after it left a bag that replays correctly).
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
     from causeway_ros.bag.reader import iter_messages, resolve_files
 
-    first_command = min(m.log_time_ns for m in iter_messages(resolve_files(bag), [ARM]))
-    late = _without(bag, tmp_path / "late_status", ("/causeway/status",), before_ns=first_command + 1.0e9)
+    motion = [m.log_time_ns for m in iter_messages(resolve_files(bag), [ARM])
+              if deserialize_message(m.data, JointTrajectory).points]
+    late = _without(bag, tmp_path / "late_status", ("/causeway/status",), before_ns=motion[4] + 1)
     assert main_replay([str(late), "--policy", str(bundle)]) == 2
     assert "the recorder missed the policy node's status when it took the instruction" in capsys.readouterr().err
 
