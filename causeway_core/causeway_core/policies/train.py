@@ -14,6 +14,10 @@ preset instead of random weights, and keeps that checkpoint's normalisation stat
 trained on them), so new demonstrations refine a policy rather than retrain it; ``--lr`` sets the
 peak learning rate of the schedule (the preset's by default).
 
+Weight averaging: ``--ema-decay D`` saves the exponential moving average of the weights instead of
+the last ones (Diffusion Policy, Chi et al. 2023, evaluates its EMA weights), with the usual
+warm-up ``min(D, (1 + step) / (10 + step))`` so early weights do not linger.
+
 Offline: ``--instruction-embeddings`` preloads a cache written by InstructionEncoder.save (for a
 machine without the encoder wheel); ``--frames`` trains on a FrameTable saved by
 ``--save-frames`` (for a machine without the dataset's decoders). Both record the original
@@ -92,6 +96,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--init-from", default=None,
                    help="fine-tune this trained checkpoint (same head and --config; its normalisation is kept)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
+    p.add_argument("--ema-decay", type=float, default=0.0,
+                   help="save the exponential moving average of the weights with this decay (0: the last weights)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default 1 on CPU: oversubscribed shared cores train ~10x slower)")
     return p.parse_args(argv)
@@ -167,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
     lr = args.lr if args.lr is not None else preset.lr
     if lr <= 0:
         raise SystemExit("--lr must be positive")
+    if not 0.0 <= args.ema_decay < 1.0:
+        raise SystemExit("--ema-decay must be in [0, 1)")
     device = resolve_device(args.device)
     if args.threads is not None or device.type == "cpu":
         torch.set_num_threads(args.threads or 1)
@@ -201,6 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     n_params = sum(p.numel() for p in policy.parameters())
     opt = torch.optim.AdamW(policy.parameters(), lr=lr, weight_decay=policy.config.optimizer_weight_decay,
                             fused=device.type == "cuda")
+
+    weights = [v for v in policy.state_dict().values() if v.is_floating_point()]  # share the parameters' storage
+    ema = [w.detach().clone() for w in weights] if args.ema_decay else None
 
     def lr_at(step: int) -> float:
         if step < preset.warmup_steps:
@@ -242,6 +253,9 @@ def main(argv: list[str] | None = None) -> int:
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
         opt.step()
+        if ema is not None:
+            with torch.no_grad():
+                torch._foreach_lerp_(ema, weights, 1.0 - min(args.ema_decay, (1 + step) / (10 + step)))
         recent.append(float(loss.detach()))
         recent = recent[-100:]
         if (step + 1) % args.log_every == 0 or step + 1 == steps:
@@ -252,6 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     train_s = time.time() - t_train
     final_loss = sum(recent) / len(recent)
 
+    if ema is not None:
+        with torch.no_grad():
+            torch._foreach_copy_(weights, ema)
     policy.eval()
     out_dir.mkdir(parents=True, exist_ok=True)
     policy.to("cpu")
@@ -275,6 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         "seed": args.seed,
         "init_from": args.init_from,
         "lr": lr,
+        "ema_decay": args.ema_decay,
         "dataset": dataset_desc,
         "dataset_sha256": table.source_hash,
         "frames": len(table),
@@ -315,7 +333,8 @@ def _training_md(r: dict) -> str:
         f"- frames / episodes: {r['frames']} / {r['episodes']}"
         + (f" ({r['frames_with_images']} frames with images)" if r["frames_with_images"] != r["frames"] else "")
         + f"; instructions: {r['tasks']}\n"
-        f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}\n"
+        f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}"
+        + (f"; weights: EMA, decay {r['ema_decay']:g}" if r.get("ema_decay") else "") + "\n"
         + (f"- fine-tuned from: {r['init_from']} (its normalisation stats kept)\n" if r["init_from"] else "")
         + f"- device: {r['device']}; torch {r['torch']}\n"
         f"- wall time: {r['train_wall_s']} s training (+ {r['data_load_s']} s data)\n"

@@ -183,6 +183,31 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalisation(tiny
               "--lr", "0", "--output", str(tmp_path / "y"), "--device", "cpu"])
 
 
+def test_ema_weights_average_the_trajectory_with_warm_up(tiny_checkpoints, tiny_dataset, tmp_path):
+    """--ema-decay: the saved weights are the moving average, not the last step's. One step from a
+    checkpoint with the warm-up decay min(0.5, 1/10) = 0.1 gives 0.1 w_0 + 0.9 w_1, where w_1 is what
+    the same run saves without averaging (the average does not touch the optimisation)."""
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+    from causeway_core.policies.train import main
+
+    init = tiny_checkpoints["diffusion"]
+    common = ["--head", "diffusion", "--dataset", str(tiny_dataset), "--config", "cpu-small", "--steps", "1",
+              "--lr", "1e-2", "--init-from", str(init), "--device", "cpu"]
+    assert main(common + ["--output", str(tmp_path / "last")]) == 0
+    assert main(common + ["--ema-decay", "0.5", "--output", str(tmp_path / "ema")]) == 0
+    w0, w1 = load_sim_vla(init).policy.state_dict(), load_sim_vla(tmp_path / "last").policy.state_dict()
+    averaged = load_sim_vla(tmp_path / "ema").policy.state_dict()
+    moved = 0
+    for k in w0:
+        torch.testing.assert_close(averaged[k], 0.1 * w0[k] + 0.9 * w1[k], rtol=0, atol=1e-6)
+        moved += not torch.allclose(w1[k], w0[k])
+    assert moved > len(w0) // 2  # the step moved the weights, so the check above can fail
+    rec = json.loads((tmp_path / "ema" / "training.json").read_text())
+    assert rec["ema_decay"] == 0.5 and "weights: EMA, decay 0.5" in (tmp_path / "ema" / "TRAINING.md").read_text()
+    with pytest.raises(SystemExit, match="--ema-decay must be in"):
+        main(common + ["--ema-decay", "1", "--output", str(tmp_path / "bad")])
+
+
 def test_frame_tables_concatenate_with_episode_bounds_tasks_and_recomputed_stats(tiny_dataset, tmp_path):
     """Demos collected in several runs (different seeds) train as one table: episode ends shift
     by the frames before them, instructions are matched by text, stats cover every frame, and
