@@ -15,6 +15,14 @@ expert's clean actions):
   --action-noise SIGMA        DART (Laskey et al., CoRL 2017): Gaussian noise of SIGMA m per axis
                               added to the *executed* translation while the expert moves; the
                               recorded action is the expert's own.
+A third records the expert in the states a trained policy's own mistakes lead to:
+  --takeover BUNDLE --takeover-after LOW,HIGH
+                              expert takeover (HG-DAgger, Kelly et al., ICRA 2019): per episode the
+                              policy bundle's bare policy drives for N ~ U{LOW..HIGH} steps (the
+                              eval harness's closed loop, not recorded), then the expert resets
+                              its phase from that state and finishes the task; only the expert's
+                              part is recorded, and only if it succeeds. Episodes the policy
+                              finishes itself are skipped (counted as ``policy_done``).
 
 Features (lerobot 0.6.1 ``LeRobotDataset.create``):
   observation.images.front / .wrist  224x224x3 uint8 (video by default, PNG with --images)
@@ -112,6 +120,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="per-episode grasp aim, TCP z relative to the bowl/cob centre (m), drawn uniformly")
     p.add_argument("--action-noise", type=float, default=0.0, metavar="SIGMA",
                    help="DART noise on the executed translation while the expert moves (m per axis)")
+    p.add_argument("--takeover", default=None, metavar="BUNDLE",
+                   help="expert takeover: this policy bundle drives first (see --takeover-after)")
+    p.add_argument("--takeover-after", default=None, metavar="LOW,HIGH",
+                   help="steps the policy drives before the expert takes over, drawn uniformly per episode")
     a = p.parse_args(argv)
     a.grasp_aim = None
     if a.grasp_aim_range is not None:
@@ -124,6 +136,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         a.grasp_aim = (low, high)
     if not 0.0 <= a.action_noise <= 0.005:
         p.error(f"--action-noise must be in [0, 0.005] m, got {a.action_noise}")
+    a.lead_steps = None
+    if (a.takeover is None) != (a.takeover_after is None):
+        p.error("--takeover and --takeover-after go together")
+    if a.takeover_after is not None:
+        try:
+            low, high = (int(x) for x in a.takeover_after.split(","))
+        except ValueError:
+            p.error(f"--takeover-after must be LOW,HIGH in steps, got {a.takeover_after!r}")
+        if not 0 <= low <= high:
+            p.error(f"--takeover-after must satisfy 0 <= LOW <= HIGH, got {low},{high}")
+        if not Path(a.takeover).is_dir():
+            p.error(f"--takeover {a.takeover}: not a policy bundle folder")
+        if a.no_render:
+            p.error("--takeover needs the camera images (the policy sees them): drop --no-render")
+        a.lead_steps = (low, high)
     a.task_list = [t.strip() for t in a.tasks.split(",") if t.strip()]
     for t in a.task_list:
         if t not in SIM_TASKS:
@@ -152,6 +179,23 @@ def executed_action(action: np.ndarray, sigma: float, rng: np.random.Generator) 
     return out
 
 
+def policy_lead(ctx, task: str, init_index: int, seed: int, steps: int, torch_seed: int) -> bool:
+    """Reset the scene for ``task`` at (init_index, seed) and let the bundle's bare policy drive it
+    for ``steps`` steps (the eval harness's :class:`~causeway_core.eval.rollout.Driver`): True if
+    the policy finished the task itself on the way."""
+    from causeway_core.eval.rollout import start_bare
+    from causeway_core.eval.trials import TrialSpec
+
+    spec = TrialSpec(kind="scratch", policy="takeover", method="bare", source=None, target=task,
+                     timing="scratch", init_index=init_index, rollout=seed)
+    driver = start_bare(spec, ctx, task, seed=torch_seed)
+    for _ in range(steps):
+        driver.step()
+        if ctx.world.success(task):
+            return True
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -163,7 +207,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {out} exists; choose a new --out", file=sys.stderr)
         return 2
     render = not args.no_render
-    world = SimWorld(render=render)
+    ctx = None
+    if args.takeover is not None:  # the eval harness's context: its world, the bundle's policy
+        from causeway_core.eval.config import load_eval_config
+        from causeway_core.eval.context import ContextSpec, build_context
+
+        ctx = build_context(ContextSpec(bundle=args.takeover, label="takeover", config=load_eval_config()))
+        world = ctx.world
+    else:
+        world = SimWorld(render=render)
     fps = round(1.0 / world.dt)
     ds = LeRobotDataset.create(
         repo_id=args.repo_id, fps=fps, root=out, robot_type="xarm6",
@@ -171,15 +223,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     n_init = world.layout.n_initial_states
     summary = {"episodes": {}, "failed": {}, "steps": {}, "seed": args.seed,
-               "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise, "grasp_aims_m": {}}
+               "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise, "grasp_aims_m": {},
+               "takeover": {"bundle": args.takeover, "after_steps": args.lead_steps, "led_steps": {},
+                            "policy_done": {}} if ctx is not None else None}
     t0 = time.time()
     for task in args.task_list:
         instruction = instruction_of(task)
-        saved = failed = 0
-        steps, aims = [], []
+        saved = failed = policy_done = 0
+        steps, aims, led = [], [], []
         episode = 0
         while saved < args.episodes_per_task:
-            if episode >= 3 * args.episodes_per_task:
+            if episode >= 3 * args.episodes_per_task + policy_done:
                 print(f"error: too many failed {task} demos ({failed})", file=sys.stderr)
                 return 1
             init_index = episode % n_init
@@ -187,6 +241,12 @@ def main(argv: list[str] | None = None) -> int:
             episode += 1
             rng = np.random.default_rng([args.seed, SIM_TASKS.index(task), episode])
             obs = world.reset(task, init_index, seed)
+            if ctx is not None:
+                lead = int(rng.integers(args.lead_steps[0], args.lead_steps[1] + 1))
+                if policy_lead(ctx, task, init_index, seed, lead, int(rng.integers(2**31))):
+                    policy_done += 1
+                    continue
+                obs = world.observe(render=True)
             expert, aim = episode_expert(args.grasp_aim, rng)
             expert.reset(task)
             frames = []
@@ -205,12 +265,17 @@ def main(argv: list[str] | None = None) -> int:
             saved += 1
             steps.append(len(frames))
             aims.append(aim)
+            if ctx is not None:
+                led.append(lead)
         summary["episodes"][task] = saved
         summary["failed"][task] = failed
         summary["steps"][task] = {"mean": float(np.mean(steps)), "max": int(np.max(steps))}
         summary["grasp_aims_m"][task] = aims
-        print(f"{task}: {saved} demos saved, {failed} failed, mean length {np.mean(steps):.1f} steps",
-              flush=True)
+        if ctx is not None:
+            summary["takeover"]["led_steps"][task] = led
+            summary["takeover"]["policy_done"][task] = policy_done
+        print(f"{task}: {saved} demos saved, {failed} failed, mean length {np.mean(steps):.1f} steps"
+              + (f", {policy_done} finished by the policy before the takeover" if ctx is not None else ""), flush=True)
     ds.finalize()
     world.close()
     summary["seconds"] = round(time.time() - t0, 1)

@@ -90,3 +90,51 @@ def test_collect_rejects_bad_augmentation(tmp_path, bad):
 
     with pytest.raises(SystemExit):
         main(["--tasks", "shelf", "--out", str(tmp_path / "x"), "--no-render", *bad])
+
+
+def _episode_arrays(root, repo_id):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset(repo_id, root=root)
+    assert ds.num_episodes == 1
+    return {k: np.stack([ds[i][k].numpy() for i in range(ds.num_frames)])
+            for k in ("observation.state", "observation.ee_pose", "action")}
+
+
+@pytest.mark.slow  # four collections at 224 px (~40 s on 2 cores)
+def test_collect_takeover_records_the_expert_from_where_the_policy_led(tmp_path):
+    """--takeover: the committed parallel head drives first; the recorded episode is the expert's
+    from that state. Led 0 steps it is the plain demo frame for frame; led 60 steps it starts where
+    the policy took the hand (near the cob, far from the reset pose) and still ends in success."""
+    import json
+
+    from causeway_core.paths import REPO_ROOT
+    from sim_bridge.collect import main
+
+    bundle = str(REPO_ROOT / "checkpoints" / "sim" / "parallel")
+    common = ["--tasks", "corn", "--episodes-per-task", "1", "--seed", "3", "--images"]
+    assert main(common + ["--out", str(tmp_path / "plain"), "--repo-id", "test/plain"]) == 0
+    runs = {}
+    for lead in (0, 60):
+        out = tmp_path / f"led{lead}"
+        assert main(common + ["--out", str(out), "--repo-id", f"test/led{lead}", "--takeover", bundle,
+                              "--takeover-after", f"{lead},{lead}"]) == 0
+        runs[lead] = _episode_arrays(out, f"test/led{lead}")
+        summary = json.loads((out / "collect_summary.json").read_text())
+        assert summary["takeover"]["led_steps"]["corn"] == [lead] and summary["episodes"]["corn"] == 1
+    plain = _episode_arrays(tmp_path / "plain", "test/plain")
+    for k in plain:
+        np.testing.assert_allclose(runs[0][k], plain[k], atol=1e-6)
+    start_gap = np.linalg.norm(runs[60]["observation.ee_pose"][0, :3] - plain["observation.ee_pose"][0, :3])
+    assert start_gap > 0.1, start_gap  # the policy moved the hand 60 steps' worth before the expert's first frame
+    assert len(runs[60]["action"]) < len(plain["action"])  # the expert finished the policy's approach
+
+
+@pytest.mark.parametrize("bad", [["--takeover-after", "10,20"], ["--takeover", "/nonexistent", "--takeover-after", "1,2"],
+                                 ["--takeover", ".", "--takeover-after", "20,10"],
+                                 ["--takeover", ".", "--takeover-after", "1,2", "--no-render"]])
+def test_collect_rejects_a_bad_takeover(tmp_path, bad):
+    from sim_bridge.collect import main
+
+    with pytest.raises(SystemExit):
+        main(["--tasks", "corn", "--out", str(tmp_path / "x"), *bad])
