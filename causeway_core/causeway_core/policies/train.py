@@ -14,10 +14,6 @@ preset instead of random weights, and keeps that checkpoint's normalisation stat
 trained on them), so new demonstrations refine a policy rather than retrain it; ``--lr`` sets the
 peak learning rate of the schedule (the preset's by default).
 
-Outlier labels: ``--clip-action-std K`` clips the normalised action labels to ±K standard deviations
-(a bounded loss for the few labels far outside the checkpoint's normalisation, e.g. an expert's
-roll/pitch corrections from states a policy tilted the hand into; ``causeway collect --takeover``).
-
 Weight averaging: ``--ema-decay D`` saves the exponential moving average of the weights instead of
 the last ones (Diffusion Policy, Chi et al. 2023, evaluates its EMA weights), with the usual
 warm-up ``min(D, (1 + step) / (10 + step))`` so early weights do not linger.
@@ -100,8 +96,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--init-from", default=None,
                    help="fine-tune this trained checkpoint (same head and --config; its normalisation is kept)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
-    p.add_argument("--clip-action-std", type=float, default=None,
-                   help="clip the normalised action labels to +-this many standard deviations (default: no clip)")
     p.add_argument("--ema-decay", type=float, default=0.0,
                    help="save the exponential moving average of the weights with this decay (0: the last weights)")
     p.add_argument("--threads", type=int, default=None,
@@ -179,8 +173,6 @@ def main(argv: list[str] | None = None) -> int:
     lr = args.lr if args.lr is not None else preset.lr
     if lr <= 0:
         raise SystemExit("--lr must be positive")
-    if args.clip_action_std is not None and args.clip_action_std <= 0:
-        raise SystemExit("--clip-action-std must be positive")
     if not 0.0 <= args.ema_decay < 1.0:
         raise SystemExit("--ema-decay must be in [0, 1)")
     device = resolve_device(args.device)
@@ -255,8 +247,6 @@ def main(argv: list[str] | None = None) -> int:
             g["lr"] = lr_at(step)
         t_data = time.time()
         batch = pre(table.sample(batch_size, CHUNK_SIZE, gen, device, shift_px=preset.shift_px))
-        if args.clip_action_std is not None:
-            batch["action"] = batch["action"].clamp(-args.clip_action_std, args.clip_action_std)
         data_s += time.time() - t_data
         loss, _ = policy.forward(batch)
         opt.zero_grad(set_to_none=True)
@@ -303,7 +293,6 @@ def main(argv: list[str] | None = None) -> int:
         "init_from": args.init_from,
         "lr": lr,
         "ema_decay": args.ema_decay,
-        "clip_action_std": args.clip_action_std,
         "dataset": dataset_desc,
         "dataset_sha256": table.source_hash,
         "frames": len(table),
@@ -345,8 +334,7 @@ def _training_md(r: dict) -> str:
         + (f" ({r['frames_with_images']} frames with images)" if r["frames_with_images"] != r["frames"] else "")
         + f"; instructions: {r['tasks']}\n"
         f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}"
-        + (f"; weights: EMA, decay {r['ema_decay']:g}" if r.get("ema_decay") else "")
-        + (f"; action labels clipped to ±{r['clip_action_std']:g} std" if r.get("clip_action_std") else "") + "\n"
+        + (f"; weights: EMA, decay {r['ema_decay']:g}" if r.get("ema_decay") else "") + "\n"
         + (f"- fine-tuned from: {r['init_from']} (its normalisation stats kept)\n" if r["init_from"] else "")
         + f"- device: {r['device']}; torch {r['torch']}\n"
         f"- wall time: {r['train_wall_s']} s training (+ {r['data_load_s']} s data)\n"

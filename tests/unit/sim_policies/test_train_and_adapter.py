@@ -53,27 +53,6 @@ def test_parallel_head_learns_the_language_dependent_action(tiny_dataset, tmp_pa
     assert a > 0.004 and b < -0.004, (float(a), float(b))
 
 
-@pytest.mark.slow
-def test_clipped_action_labels_bound_what_the_head_learns(tiny_dataset, tmp_path):
-    """--clip-action-std K: the labels are clipped to ±K std before the loss. At K = 0.05 the
-    language-dependent dx of the data (+0.01 button, -0.01 plate: about ±1 std) is clipped to
-    nearly the mean, so the head trained as in the test above cannot tell the instructions apart."""
-    from causeway_core.policies.sim_vla.loading import load_sim_vla
-    from causeway_core.policies.train import main
-
-    out = tmp_path / "clipped"
-    assert main(["--head", "parallel", "--dataset", str(tiny_dataset), "--steps", "150", "--log-every", "50",
-                 "--output", str(out), "--device", "cpu", "--clip-action-std", "0.05"]) == 0
-    assert json.loads((out / "training.json").read_text())["clip_action_std"] == 0.05
-    loaded = load_sim_vla(out)
-    a = loaded.chunk(_obs(), "press the button")[0, :, 0].mean()
-    b = loaded.chunk(_obs(), "put the bowl on the plate")[0, :, 0].mean()
-    assert abs(float(a - b)) < 0.002, (float(a), float(b))  # unclipped: a > 0.004, b < -0.004
-    with pytest.raises(SystemExit, match="--clip-action-std must be positive"):
-        main(["--head", "parallel", "--dataset", str(tiny_dataset), "--steps", "1", "--output", str(tmp_path / "x"),
-              "--device", "cpu", "--clip-action-std", "0"])
-
-
 @pytest.mark.parametrize("head", ["parallel", "flow", "diffusion"])
 def test_generic_adapter_drives_the_checkpoint(tiny_checkpoints, head):
     from causeway_core.policies.sim_vla.loading import frozen_sim_vla, load_sim_vla
