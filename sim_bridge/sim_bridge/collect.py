@@ -240,8 +240,9 @@ def main(argv: list[str] | None = None) -> int:
             seed = args.seed + episode // n_init
             episode += 1
             rng = np.random.default_rng([args.seed, SIM_TASKS.index(task), episode])
-            obs = world.reset(task, init_index, seed)
-            if ctx is not None:
+            if ctx is None:
+                obs = world.reset(task, init_index, seed)
+            else:  # policy_lead resets the scene the same way
                 lead = int(rng.integers(args.lead_steps[0], args.lead_steps[1] + 1))
                 if policy_lead(ctx, task, init_index, seed, lead, int(rng.integers(2**31))):
                     policy_done += 1

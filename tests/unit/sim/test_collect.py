@@ -101,11 +101,11 @@ def _episode_arrays(root, repo_id):
             for k in ("observation.state", "observation.ee_pose", "action")}
 
 
-@pytest.mark.slow  # four collections at 224 px (~40 s on 2 cores)
+@pytest.mark.slow  # three collections at 224 px (40-80 s on 2 cores)
 def test_collect_takeover_records_the_expert_from_where_the_policy_led(tmp_path):
     """--takeover: the committed parallel head drives first; the recorded episode is the expert's
     from that state. Led 0 steps it is the plain demo frame for frame; led 60 steps it starts where
-    the policy took the hand (near the cob, far from the reset pose) and still ends in success."""
+    the policy took the hand (over 10 cm from the reset pose) and still ends in success."""
     import json
 
     from causeway_core.paths import REPO_ROOT
