@@ -58,7 +58,8 @@ for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
-    --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} ${EMA:+--ema-decay "$EMA"} \
+    --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
+    ${EMA:+--ema-decay "$EMA"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done

@@ -130,7 +130,8 @@ def test_collect_takeover_records_the_expert_from_where_the_policy_led(tmp_path)
     assert len(runs[60]["action"]) < len(plain["action"])  # the expert finished the policy's approach
 
 
-@pytest.mark.parametrize("bad", [["--takeover-after", "10,20"], ["--takeover", "/nonexistent", "--takeover-after", "1,2"],
+@pytest.mark.parametrize("bad", [["--takeover-after", "10,20"],
+                                 ["--takeover", "/nonexistent", "--takeover-after", "1,2"],
                                  ["--takeover", ".", "--takeover-after", "20,10"],
                                  ["--takeover", ".", "--takeover-after", "1,2", "--no-render"]])
 def test_collect_rejects_a_bad_takeover(tmp_path, bad):
