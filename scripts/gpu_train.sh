@@ -40,6 +40,7 @@
 #   (.carry/one/ holding wheels/ and instruction_embeddings.json). 10.0-10.2k steps x 256 per head, 440 s.
 # Fine-tuning a checkpoint instead: INIT_FROM=<dir holding <head>/> LR=1e-4 (causeway train --init-from).
 # Weight averaging: EMA=0.999 saves the weights' moving average (causeway train --ema-decay).
+# More steps than the preset's 12,000: STEPS=N (the time budget still cuts them to fit).
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
@@ -59,7 +60,7 @@ for head in $heads; do
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
     --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
-    ${EMA:+--ema-decay "$EMA"} \
+    ${EMA:+--ema-decay "$EMA"} ${STEPS:+--steps "$STEPS"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done
