@@ -25,6 +25,7 @@ references:                       # privileged sim references (external state ma
   wrist_first_lift_m: 0.05        # wrist-first: lift this much, rotate to R*, then go to p0, then p*
 render:
   size: null                      # null: cameras.yaml sizes; an int renders both cameras square (CI, dev)
+  image_age_steps: 0              # images this many 10 Hz steps older than the joint state (ROS sim: 0-1)
 diagnostics:
   escape_steps: [0, 15, 30, 45, 60]  # states along A at which the escape map probes
   escape_horizon: 60              # short-horizon rollout per probe

@@ -32,7 +32,7 @@ import sys
 import time
 from pathlib import Path
 
-from causeway_core.eval.config import METHODS, TIMINGS, RenderConfig, load_eval_config, with_overrides
+from causeway_core.eval.config import METHODS, TIMINGS, load_eval_config, with_overrides
 
 SUITES = ("full",)
 
@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
                             rollouts=args.rollouts, target_horizon=args.target_horizon,
                             source_horizon=args.source_horizon)
     if args.render_size is not None:
-        config = dataclasses.replace(config, render=RenderConfig(size=args.render_size))
+        config = dataclasses.replace(config, render=dataclasses.replace(config.render, size=args.render_size))
     library = load_task_library()
     specs = build_specs(args, config, library)
     results = ResultsFile(args.results)

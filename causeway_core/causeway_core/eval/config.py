@@ -85,13 +85,21 @@ class ReferenceConfig:
 @dataclass(frozen=True)
 class RenderConfig:
     """size None: camera sizes of cameras.yaml (what the policy was trained on); an int: square
-    images of that size (CI and development with untrained policies only)."""
+    images of that size (CI and development with untrained policies only).
+
+    image_age_steps: how many control steps the images the policy plans from are older than its
+    joint state (0: rendered at the plan step). Under ROS they are 0-1 steps old (sim_node's
+    cameras publish at 10 Hz on sim time), on the real arm by the camera's latency."""
 
     size: int | None = None
+    image_age_steps: int = 0
 
     def __post_init__(self) -> None:
         if self.size is not None and (not isinstance(self.size, int) or self.size < 8):
             raise ConfigError(f"render.size must be null or an int >= 8, got {self.size!r}")
+        if not isinstance(self.image_age_steps, int) or isinstance(self.image_age_steps, bool) \
+                or self.image_age_steps < 0:
+            raise ConfigError(f"render.image_age_steps must be an int >= 0, got {self.image_age_steps!r}")
 
 
 @dataclass(frozen=True)

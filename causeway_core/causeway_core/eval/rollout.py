@@ -24,7 +24,8 @@ Protocol decisions (fixed for all pairs, heads and timings):
 Control loop per 10 Hz step (as the ROS node does): ``controller.observe(obs)``; every
 ``n_action_steps`` actions (and at once after the switch) ``controller.plan(obs)``; each action →
 ``controller.joint_target`` (IK from the measured joints) → ``SimWorld.step_joints``. Images are
-rendered only on plan steps (the only place they are read).
+rendered only on plan steps (the only place they are read), unless ``render.image_age_steps`` of
+eval.yaml asks for images older than the joint state (:class:`CameraLag`).
 
 Metrics (per trial): success of B; Reach = the hand entered the handoff neighbourhood of T*
 (``targets.in_neighbourhood`` with the schedule's neighbourhood; the T* of the gripper phase:
@@ -42,7 +43,7 @@ memory is the same), then ℓ_B.
 from __future__ import annotations
 
 import time
-from collections import Counter
+from collections import Counter, deque
 from typing import Any
 
 import numpy as np
@@ -76,12 +77,43 @@ def robot_observation(world_obs: dict):
     )
 
 
-class Driver:
-    """One controller driving the sim world at 10 Hz (observe / plan / joint_target)."""
+class CameraLag:
+    """World observations whose images are ``age`` control steps older than the joint state.
 
-    def __init__(self, ctx, controller, n_action_steps: int):
+    ``age`` 0: images rendered at the step that asks for them (what the harness has always done).
+    ``age`` n > 0: every step is rendered and kept; a step that asks for images gets those of
+    ``n`` steps before, or the oldest kept while fewer have passed since the history began. The
+    history restarts when the world skipped a step it did not see (a reset, a reference method
+    moving the arm), so an image is never older than ``n``."""
+
+    def __init__(self, world, age: int):
+        self.world = world
+        self.age = int(age)
+        self.frames: deque[tuple[int, dict]] = deque(maxlen=self.age + 1)
+
+    def observe(self, images: bool) -> dict:
+        if self.age == 0:
+            return self.world.observe(render=images)
+        wobs = self.world.observe(render=True)
+        step = int(wobs["step"])
+        if self.frames and self.frames[-1][0] != step - 1:
+            self.frames.clear()
+        self.frames.append((step, wobs.pop("images")))
+        if images:
+            wobs["images"] = self.frames[0][1]
+        return wobs
+
+
+class Driver:
+    """One controller driving the sim world at 10 Hz (observe / plan / joint_target).
+
+    ``camera``: the :class:`CameraLag` to observe through (default: a new one at eval.yaml's
+    ``render.image_age_steps``); pass the previous driver's to keep its image history."""
+
+    def __init__(self, ctx, controller, n_action_steps: int, camera: CameraLag | None = None):
         self.ctx = ctx
         self.world = ctx.world
+        self.camera = camera or CameraLag(ctx.world, ctx.config.render.image_age_steps)
         self.controller = controller
         self.n = int(n_action_steps)
         self.chunk: np.ndarray | None = None
@@ -98,7 +130,7 @@ class Driver:
     def step(self) -> tuple[dict, Any]:
         world = self.world
         need_plan = self.chunk is None or self.k >= min(self.n, len(self.chunk))
-        wobs = world.observe(render=need_plan)
+        wobs = self.camera.observe(images=need_plan)
         ro = robot_observation(wobs)
         decision = self.controller.observe(ro)
         if decision is not None:
@@ -307,7 +339,9 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         controller.observe(robot_observation(wobs))
         controller.joint_target(world.arm_q(), np.r_[np.zeros(6), last_cmd])
 
-    driver_b = Driver(ctx, controller, cfg.n_action_steps)
+    # B's driver goes on with A's image history, unless placement teleported the arm (no step passed)
+    camera = None if spec.method == "placement" else driver_a.camera
+    driver_b = Driver(ctx, controller, cfg.n_action_steps, camera=camera)
     handoff_step = None
     while t_after < cfg.target_horizon and not success:
         wobs, decision = driver_b.step()
@@ -347,5 +381,5 @@ def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     return diagnostics.run_diagnostic_trial(spec, ctx)
 
 
-__all__ = ["Driver", "ReachMonitor", "object_positions", "robot_observation", "run_scratch_trial",
+__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "robot_observation", "run_scratch_trial",
            "run_switch_trial", "run_trial", "seed_everything", "start_bare"]
