@@ -32,6 +32,7 @@ import sys
 import time
 from pathlib import Path
 
+from causeway_core.config import ConfigError
 from causeway_core.eval.config import METHODS, TIMINGS, load_eval_config, with_overrides
 
 SUITES = ("full",)
@@ -52,6 +53,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target-horizon", type=int, default=None, help="steps after the switch, and from scratch")
     p.add_argument("--source-horizon", type=int, default=None)
     p.add_argument("--render-size", type=int, default=None, help="square camera images (dev/CI only)")
+    p.add_argument("--image-age-steps", type=int, default=None,
+                   help="images this many steps older than the joint state (eval.yaml render.image_age_steps)")
     p.add_argument("--limit", type=int, default=None, help="run at most this many pending trials")
     p.add_argument("--dry-run", action="store_true", help="print the trial counts and exit")
 
@@ -179,11 +182,14 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.workers < 1:
         raise SystemExit(f"--workers must be >= 1, got {args.workers}")
-    config = with_overrides(load_eval_config(args.config), n_initial_states=args.initial_states,
-                            rollouts=args.rollouts, target_horizon=args.target_horizon,
-                            source_horizon=args.source_horizon)
-    if args.render_size is not None:
-        config = dataclasses.replace(config, render=dataclasses.replace(config.render, size=args.render_size))
+    render = {k: v for k, v in (("size", args.render_size), ("image_age_steps", args.image_age_steps)) if v is not None}
+    try:
+        config = with_overrides(load_eval_config(args.config), n_initial_states=args.initial_states,
+                                rollouts=args.rollouts, target_horizon=args.target_horizon,
+                                source_horizon=args.source_horizon)
+        config = dataclasses.replace(config, render=dataclasses.replace(config.render, **render))
+    except ConfigError as exc:
+        raise SystemExit(f"causeway eval: {exc}") from None
     library = load_task_library()
     specs = build_specs(args, config, library)
     results = ResultsFile(args.results)

@@ -67,3 +67,12 @@ def test_config_default_and_bad_values():
     for bad in (-1, 1.5, True, "1"):
         with pytest.raises(ConfigError, match="image_age_steps"):
             RenderConfig(image_age_steps=bad)
+
+
+def test_cli_option_accepts_an_age_and_refuses_bad_values(tmp_path):
+    from causeway_core.eval.cli import main
+
+    args = ["run", "--bundle", str(tmp_path), "--label", "x", "--results", str(tmp_path / "r.jsonl"), "--dry-run"]
+    assert main(args + ["--image-age-steps", "1"]) == 0
+    with pytest.raises(SystemExit, match="render.image_age_steps must be an int >= 0, got -1"):
+        main(args + ["--image-age-steps", "-1"])
