@@ -3,8 +3,8 @@
 Build step (cached): URDF -> ``MjSpec`` (``sim_bridge.urdf_to_mjcf``) + actuators, gravity
 compensation, gripper mimic equalities, TCP site, cameras, lights, table, button, bowl, plate,
 shelf, corn and drawer; the compiled MJCF text is written to a cache file keyed by a hash of every
-input (URDF, meshes list, sim.yaml, cameras.yaml, layout.yaml, this file) and loaded from there on
-later calls. ``build_model()`` returns an ``mujoco.MjModel``.
+input (URDF and its location, meshes list, sim.yaml, cameras.yaml, layout.yaml, this file) and
+loaded from there on later calls. ``build_model()`` returns an ``mujoco.MjModel``.
 
 Object frames (what ``/causeway/objects`` and ``SimWorld.observe()['objects']`` report):
   bowl   free body, origin at the bowl's geometric centre (half height above its bottom)
@@ -402,9 +402,14 @@ def build_spec(sim: SimConfig | None = None, layout: LayoutConfig | None = None)
 
 
 def _cache_key() -> str:
+    """Hash of every input of the MJCF, and of the URDF's resolved location: the MJCF names the
+    meshes by absolute path, so two checkouts of the same files must not share one cache entry
+    (the other checkout's meshes go when it is deleted)."""
     h = hashlib.sha256()
     urdf = urdf_path()
     from causeway_core.paths import config_file
+
+    h.update(str(urdf.resolve()).encode())
 
     for path in (urdf, config_file("sim.yaml"), config_file("cameras.yaml"),
                  sim_bridge_config_dir() / "layout.yaml", Path(__file__),
