@@ -13,6 +13,7 @@ import json
 import os
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -67,6 +68,13 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
     by_method = {r["spec"]["method"]: r["result"] for r in records if r["spec"]["source"] == "button"}
     # the causeway controller engages the schedule; bare never writes; references act at the switch
     assert by_method["causeway"]["engaged"] and by_method["causeway"]["first_phase"] is not None
+    trace, steps = by_method["causeway"]["phase_trace"], by_method["causeway"]["phase_steps"]
+    assert trace[0] == [0, by_method["causeway"]["first_phase"]]
+    ends = [start for start, _ in trace[1:]] + [sum(steps.values())]  # run lengths add up to the counts
+    lengths = Counter()
+    for (start, phase), end in zip(trace, ends):
+        lengths[phase] += end - start
+    assert dict(lengths) == steps
     assert by_method["bare"]["write_plans"] == 0 and not by_method["bare"]["engaged"]
     assert by_method["action"]["mean_write_norm"] == 0.0  # residual on actions, no representation write
     assert by_method["placement"]["reference"]["ik_converged"]

@@ -361,12 +361,24 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         "engaged": bool(update.engaged),
         "first_phase": driver_b.phases[0] if driver_b.phases else None,
         "phase_steps": dict(Counter(driver_b.phases)),
+        "phase_trace": phase_trace(driver_b.phases),
         "handoff_step": handoff_step,
         **_plan_stats(stats, driver_b.write_norms),
         "reference": reference,
         **summary,
         **_provenance(ctx, t0),
     }
+
+
+def phase_trace(phases: list[str]) -> list[list]:
+    """The schedule's phases after the switch as [[first step, phase], ...], one entry per
+    change: the form of ``causeway demo``'s phase trace on the ROS stack (there in seconds), so a
+    harness trial and a ROS run compare phase by phase (how often RELEASE came back, say)."""
+    trace: list[list] = []
+    for step, phase in enumerate(phases):
+        if not trace or trace[-1][1] != phase:
+            trace.append([step, phase])
+    return trace
 
 
 def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
@@ -381,5 +393,5 @@ def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     return diagnostics.run_diagnostic_trial(spec, ctx)
 
 
-__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "robot_observation", "run_scratch_trial",
+__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "phase_trace", "robot_observation", "run_scratch_trial",
            "run_switch_trial", "run_trial", "seed_everything", "start_bare"]

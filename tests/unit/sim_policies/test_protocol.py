@@ -178,3 +178,11 @@ def test_trial_specs_reject_bad_input():
         TrialSpec("scratch", "p", "bare", "button", "plate", "scratch", 0, 0)
     with pytest.raises(ConfigError, match="target_horizon"):
         ProtocolConfig(target_horizon=0)
+
+
+def test_phase_trace_lists_each_change_of_phase_with_its_first_step():
+    from causeway_core.eval.rollout import phase_trace
+
+    phases = ["release", "release", "prepoint", "release", "prepoint", "prepoint", "approach"]
+    assert phase_trace(phases) == [[0, "release"], [2, "prepoint"], [3, "release"], [4, "prepoint"], [6, "approach"]]
+    assert phase_trace([]) == []
