@@ -3,9 +3,9 @@
 # (fine-tuned on the PRESS demos 2026-12-17) in the evaluation harness: shelf -> button at step 30,
 # initial state 7 handed off at step 109 of 24 Causeway probe switches into the button at step 30
 # (12 handed off, 6 pressed; bare 0 of 24; docs/results/sweep/causeway_probe_press.jsonl); it
-# did not press after the handoff. Under ROS on this 2-core VM it re-entered in 7 of 7 runs
-# (14-29 s after the switch); corn -> button, state 6 (pressed in the harness) re-entered in 5 of 6
-# and pressed once (docs/results/README.md). A showcase of one switch and its re-entry, not a rate.
+# did not press after the handoff (nor in 3 more draws, 2 of which handed off). Under ROS on this
+# 2-core VM it re-entered in 8 of 8 runs (13.9-29 s after the switch). A showcase of one switch
+# and its re-entry, not a rate (docs/results/README.md: rates, and ROS against the harness).
 policy: checkpoints/sim/flow       # policy bundle (relative to the repo root)
 scene_task: shelf                  # scene layout / initial state family
 init_index: 7
