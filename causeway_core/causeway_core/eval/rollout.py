@@ -393,5 +393,5 @@ def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     return diagnostics.run_diagnostic_trial(spec, ctx)
 
 
-__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "phase_trace", "robot_observation", "run_scratch_trial",
-           "run_switch_trial", "run_trial", "seed_everything", "start_bare"]
+__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "phase_trace", "robot_observation",
+           "run_scratch_trial", "run_switch_trial", "run_trial", "seed_everything", "start_bare"]
