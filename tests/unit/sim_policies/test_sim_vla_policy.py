@@ -187,3 +187,45 @@ def test_ddim_decoding_tolerates_small_noise_prediction_errors():
     torch.manual_seed(0)
     chunk = model.decode(torch.zeros(2, 4, model.config.dim_model))
     assert (chunk - clean).abs().max() < 0.1
+
+
+@pytest.mark.parametrize("eta", [0.0, 1.0])
+def test_ddim_eta_keeps_the_noise_marginals_and_injects_fresh_noise_only_when_positive(eta):
+    """With the true ε (an oracle), every DDIM step's input is √ᾱ_t·x0 + √(1−ᾱ_t)·n with n of unit
+    variance, for any η (Song et al. 2021: the marginals are DDPM's). η = 0 keeps n the initial noise
+    throughout; η = 1 replaces part of it at every step. Both end at x0, and the same seed gives the
+    same chunk bit for bit (the write engine's gradient pass and final decode rely on it)."""
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+
+    model = SimVLAPolicy(_small_config("diffusion", num_train_timesteps=100, num_ddim_steps=10, ddim_eta=eta)).model
+    clean = torch.randn(64, 16, 7)
+    n_train = model.config.num_train_timesteps
+    residuals = []
+
+    def oracle(context, x, t):
+        a_t = model.alphas_cumprod[int(round(float(t[0]) * n_train))]
+        n = (x - a_t.sqrt() * clean) / (1 - a_t).sqrt()
+        residuals.append(n)
+        return n
+
+    model.head_output = oracle
+    torch.manual_seed(3)
+    chunk = model.decode(torch.zeros(64, 4, model.config.dim_model))
+    assert torch.allclose(chunk, clean, atol=1e-4)
+    first = residuals[0]
+    for n in residuals:
+        assert abs(float(n.std()) - 1.0) < 0.05
+    correlation = float((first * residuals[-1]).mean())
+    if eta == 0.0:
+        assert correlation > 0.999
+    else:
+        assert correlation < 0.5
+    residuals.clear()
+    torch.manual_seed(3)
+    assert torch.equal(model.decode(torch.zeros(64, 4, model.config.dim_model)), chunk)
+
+
+def test_ddim_eta_outside_zero_one_is_refused():
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match="ddim_eta"):
+            _small_config("diffusion", ddim_eta=bad)

@@ -67,6 +67,10 @@ class SimVLAConfig(PreTrainedConfig):
     num_flow_steps: int = 10  # K for "flow" (Euler steps on t: 1 -> 0)
     num_train_timesteps: int = 100  # DDPM steps for "diffusion" training
     num_ddim_steps: int = 10  # K for "diffusion"
+    # DDIM's η for "diffusion": 0 deterministic, 1 ancestral (fresh noise at every step, DDPM's
+    # posterior variance). 1 pressed, placed and stowed more often from scratch than 0 with the
+    # committed head (docs/results/README.md, 2026-12-18).
+    ddim_eta: float = 1.0
 
     # training presets
     optimizer_lr: float = 3e-4
@@ -92,6 +96,8 @@ class SimVLAConfig(PreTrainedConfig):
                 raise ValueError(f"{name}={getattr(self, name)} must be divisible by n_heads={self.n_heads}")
         if self.num_ddim_steps > self.num_train_timesteps:
             raise ValueError("num_ddim_steps cannot exceed num_train_timesteps")
+        if not 0.0 <= self.ddim_eta <= 1.0:
+            raise ValueError(f"ddim_eta must be in [0, 1], got {self.ddim_eta}")
 
     @property
     def num_decoding_steps(self) -> int:

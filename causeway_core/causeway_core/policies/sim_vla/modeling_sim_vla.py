@@ -18,7 +18,7 @@ heads differ in what enters the stream and how often it runs (K of Eq. 7):
                 decoded by K = ``num_flow_steps`` Euler steps from t = 1 (noise) to t = 0;
   * diffusion — DiT blocks with adaLN-zero time conditioning (GR00T N1.5 style), ε-prediction
                 DDPM (squared-cosine schedule, ``num_train_timesteps``), decoded by K =
-                ``num_ddim_steps`` deterministic DDIM steps.
+                ``num_ddim_steps`` DDIM steps (stochastic by ``ddim_eta``; noise from torch's RNG).
 
 Write site (Eq. 6): the output of decoder block ``write_layer`` — a (B, N, D) tensor whose N
 tokens are all action tokens — runs once per decoding step, so a forward hook that adds 1_N δᵀ
@@ -232,7 +232,8 @@ class SimVLAModel(nn.Module):
                 t = torch.full((b,), 1.0 + i * dt, device=context.device)
                 x = x + dt * self.head_output(context, x, t)
             return x
-        # diffusion: deterministic DDIM (eta = 0)
+        # diffusion: DDIM (Song et al. 2021, Eq. 12) with σ_t = η √((1−ᾱ_prev)/(1−ᾱ_t)) √(1−ᾱ_t/ᾱ_prev);
+        # η = 0 deterministic, η = 1 the DDPM posterior's variance on the K-step subsequence
         n_train = cfg.num_train_timesteps
         steps = self.ddim_timesteps()
         ac = self.alphas_cumprod
@@ -242,7 +243,10 @@ class SimVLAModel(nn.Module):
             t = torch.full((b,), step / n_train, device=context.device)
             eps = self.head_output(context, x, t)
             x0 = (x - (1 - a_t).sqrt() * eps) / a_t.sqrt()
-            x = a_prev.sqrt() * x0 + (1 - a_prev).sqrt() * eps
+            sigma = cfg.ddim_eta * ((1 - a_prev) / (1 - a_t) * (1 - a_t / a_prev)).sqrt()
+            x = a_prev.sqrt() * x0 + (1 - a_prev - sigma**2).clamp(min=0).sqrt() * eps  # ≥ 0 up to rounding
+            if cfg.ddim_eta > 0:
+                x = x + sigma * torch.randn_like(x)
         return x
 
     def ddim_timesteps(self) -> list[int]:
