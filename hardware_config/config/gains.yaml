@@ -12,8 +12,8 @@
 # +0.30 rad, roll +0.30 rad, gripper +4.0 on the chunk sums; the largest α on the ladder when
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
 # 2026-12-17, parallel and flow then fine-tuned on the PRESS demos;
-# docs/results/policies/calibration_<head>.json), at the rule's value but for flow's position
-# and gripper (below); `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's
+# docs/results/policies/calibration_<head>.json; diffusion again after its sampler changed to
+# DDIM η = 1), at the rule's value but for flow's position and gripper (below); `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's
 # checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
@@ -29,11 +29,11 @@ profiles:
     approach: 32.0  # 0.04 rad at 32: target not reached
     roll_max: 16.0  # 0.58 rad at 16 (0.28 at 8)
     gripper: 8.0    # 6.1 at 8 (2.9 at 4)
-  diffusion:   # calibration_diffusion.json
-    position: 4.0   # 0.14 m at 4 (0.05 at 2)
-    approach: 32.0  # 0.31 rad at 32 (0.19 at 16)
-    roll_max: 4.0   # 0.33 rad at 4 (0.07 at 2)
-    gripper: 4.0    # 9.3 at 4 (1.3 at 2)
+  diffusion:   # calibration_diffusion.json, decoding with DDIM η = 1 (2026-12-18; at η = 0 the rule gave 4/32/4/4)
+    position: 8.0   # 0.24 m at 8 (0.09 at 4)
+    approach: 32.0  # 0.41 rad at 32 (0.24 at 16)
+    roll_max: 8.0   # 1.6 rad at 8 (0.17 at 4)
+    gripper: 8.0    # 21 at 8 (2.6 at 4)
   pi05:        # real robot: LeRobot pi0.5, action expert layer 15 (paper Sec. V-A)
     position: 1.0
     approach: 0.5
