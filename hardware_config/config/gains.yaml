@@ -13,8 +13,8 @@
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
 # 2026-12-17, parallel and flow then fine-tuned on the PRESS demos;
 # docs/results/policies/calibration_<head>.json; diffusion again after its sampler changed to
-# DDIM η = 1), at the rule's value but for flow's position and gripper (below); `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's
-# checkpoint before use.
+# DDIM η = 1), at the rule's value but for flow's position and gripper (below); `pi05` is a
+# PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
     position: 8.0   # median ΔJ^p 0.1005 m at 4, 0.20 at 8. The rule gives 4 by 0.5 mm, but at 4 none of 24
