@@ -220,7 +220,6 @@ def test_ddim_eta_keeps_the_noise_marginals_and_injects_fresh_noise_only_when_po
         assert correlation > 0.999
     else:
         assert correlation < 0.5
-    residuals.clear()
     torch.manual_seed(3)
     assert torch.equal(model.decode(torch.zeros(64, 4, model.config.dim_model)), chunk)
 
