@@ -5,6 +5,11 @@
       reentry/targets.yaml, reentry/demonstrated_sets.npz            T* and S_B(g) (reentry.py)
       causeway.yaml                                                  gain profile name, write site
 
+The bundle also says how the policy is run: ``n_action_steps`` in ``config.json`` (LeRobot's own
+field: actions executed from each decoded chunk before the next inference) is the controller's
+re-planning period unless the caller overrides it (the policy node's ``n_action_steps`` parameter,
+eval.yaml's ``protocol.n_action_steps``). A checkpoint without that field executes whole chunks.
+
 The policy type in ``config.json`` ("type") selects the adapter module that builds a
 :class:`causeway_core.policies.base.FrozenPolicy` from the folder; each such module exposes
 a ``module:function`` with ``function(path, device) -> FrozenPolicy``. ``causeway.yaml`` may name
@@ -39,6 +44,7 @@ class PolicyBundle:
     reentry: ReentryLibrary
     gains: GainProfile
     gain_profile: str
+    n_action_steps: int  # actions executed per decoded chunk (config.json's, module docstring)
 
 
 def _resolve(target: str):
@@ -57,6 +63,30 @@ def policy_type(path: str | Path) -> str:
     if kind not in ADAPTERS:
         raise ValueError(f"{cfg}: policy type {kind!r} has no Causeway adapter (known: {sorted(ADAPTERS)})")
     return kind
+
+
+def bundle_n_action_steps(path: str | Path, chunk_length: int) -> int:
+    """``n_action_steps`` of the checkpoint's ``config.json``, checked against its chunk length;
+    ``chunk_length`` when the file or the field is absent (a user's own adapter)."""
+    cfg = Path(path) / "config.json"
+    value = json.loads(cfg.read_text()).get("n_action_steps") if cfg.is_file() else None
+    if value is None:
+        return int(chunk_length)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= chunk_length:
+        raise ValueError(f"{cfg}: n_action_steps must be an integer in [1, chunk length {chunk_length}], got {value!r}")
+    return value
+
+
+def resolve_n_action_steps(override: int | None, bundle: PolicyBundle) -> int:
+    """The re-planning period a controller runs ``bundle`` with: ``override`` (None or 0: the
+    bundle's own), which must fit in one chunk."""
+    if not override:
+        return bundle.n_action_steps
+    chunk = int(bundle.policy.chunk_length)
+    if isinstance(override, bool) or not isinstance(override, int) or not 1 <= override <= chunk:
+        raise ValueError(f"n_action_steps must be 0 (the bundle's, {bundle.n_action_steps}) or an integer in "
+                         f"[1, chunk length {chunk}], got {override!r}")
+    return override
 
 
 def load_bundle(
@@ -80,7 +110,8 @@ def load_bundle(
     name = gain_profile or meta.get("gain_profile")
     if not name:
         raise ValueError(f"{path}: no gain profile (pass one or set gain_profile in causeway.yaml)")
-    return PolicyBundle(path, policy, reentry, load_gain_profile(name), name)
+    n_action_steps = bundle_n_action_steps(path, policy.chunk_length)
+    return PolicyBundle(path, policy, reentry, load_gain_profile(name), name, n_action_steps)
 
 
 def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str) -> ReentryLibrary:

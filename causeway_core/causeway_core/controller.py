@@ -71,7 +71,8 @@ class PlanError(RuntimeError):
 class ControllerConfig:
     """method: "causeway" engages the write after a switch when the hand is outside S_B(g);
     "bare" never does (the bare-switch baseline). n_action_steps: actions executed per chunk before
-    the next inference. control_dt: seconds per action (10 Hz)."""
+    the next inference (the loaders pass the bundle's, :func:`causeway_core.bundle.resolve_n_action_steps`).
+    control_dt: seconds per action (10 Hz)."""
 
     method: Method = "causeway"
     n_action_steps: int = 8

@@ -59,7 +59,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("method", "causeway", "causeway: engage the write after a switch; bare: never (baseline)"),
     ("gain_profile", "", "gain profile in hardware_config/config/gains.yaml ('' = the bundle's)"),
     ("control_rate_hz", 10.0, "rate of streamed commands (one policy action per tick)"),
-    ("n_action_steps", 8, "actions executed from a chunk before the next one is decoded"),
+    ("n_action_steps", 0, "actions executed from a chunk before the next one is decoded (0 = the bundle's, "
+                          "config.json n_action_steps)"),
     ("stale_joint_states_ms", 250.0, "hold when /joint_states is older than this"),
     ("stale_images_ms", 500.0, "hold when any camera image is older than this"),
     ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
@@ -70,10 +71,10 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
 
 
 def load_controller(path, device: str = "cpu", gain_profile: str | None = None, method: str = "causeway",
-                    n_action_steps: int = 8, control_dt: float = 0.1, cameras: tuple[str, ...] = ("front", "wrist")):
+                    n_action_steps: int = 0, control_dt: float = 0.1, cameras: tuple[str, ...] = ("front", "wrist")):
     """The node's :class:`CausewayController` for the bundle at ``path``, and the bundle (also what
-    ``causeway replay --policy`` re-decodes with)."""
-    from causeway_core.bundle import load_bundle
+    ``causeway replay --policy`` re-decodes with). n_action_steps 0: the bundle's."""
+    from causeway_core.bundle import load_bundle, resolve_n_action_steps
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.controller import CausewayController, ControllerConfig
     from causeway_core.kinematics import XArm6Kinematics
@@ -82,7 +83,8 @@ def load_controller(path, device: str = "cpu", gain_profile: str | None = None, 
     library = load_task_library()
     basin = load_basin_config()
     bundle = load_bundle(path, library, basin, device=device, gain_profile=gain_profile)
-    config = ControllerConfig(method=method, n_action_steps=n_action_steps, control_dt=control_dt, cameras=cameras)
+    config = ControllerConfig(method=method, n_action_steps=resolve_n_action_steps(n_action_steps, bundle),
+                              control_dt=control_dt, cameras=cameras)
     controller = CausewayController(bundle.policy, XArm6Kinematics(), library, bundle.reentry, bundle.gains,
                                     load_schedule_config(), basin, config)
     return controller, bundle
@@ -104,7 +106,6 @@ class PolicyNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=text))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
         self.dt = 1.0 / float(p("control_rate_hz"))
-        self.n_action_steps = int(p("n_action_steps"))
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
         self.cameras = tuple(p("cameras"))
@@ -112,6 +113,7 @@ class PolicyNode(Node):
 
         self.rejections = RejectionLog(report=lambda cause, detail: self.get_logger().warning(f"[{cause}] {detail}"))
         self.controller = (controller_factory or self._load_controller)()
+        self.n_action_steps = self.controller.config.n_action_steps
         self.kin = self.controller.kinematics
         self.safety = SafetyEnvelope(
             SafetyConfig.load(), self.kin.lower, self.kin.upper, self.kin.fk, self.rejections

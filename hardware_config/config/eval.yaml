@@ -6,7 +6,7 @@ protocol:
   rollouts: 3                     # R rollouts per (pair, timing, initial state): the sim seed
   source_horizon: 200             # "done": A gets at most this many steps to complete before the switch
   target_horizon: 250             # steps after the switch for B to succeed; also B's from-scratch horizon (rho_B)
-  n_action_steps: 8               # actions executed per decoded chunk (the controller's value)
+  n_action_steps: null            # actions executed per decoded chunk; null = the bundle's (config.json)
 methods: [bare, cpg, caa, action, causeway, placement, servo_single, servo_wrist_first]
 baselines:
   cpg_weight: 2.0                 # w of v_A + w (v_B - v_A)

@@ -7,7 +7,7 @@ policy_node:
     method: causeway            # causeway | bare
     gain_profile: ""            # '' = the bundle's causeway.yaml
     control_rate_hz: 10.0
-    n_action_steps: 8
+    n_action_steps: 0           # actions per decoded chunk; 0 = the bundle's config.json n_action_steps
     stale_joint_states_ms: 250.0
     stale_images_ms: 500.0
     cameras: [front, wrist]

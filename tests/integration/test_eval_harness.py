@@ -48,7 +48,7 @@ def _no_ros_env(tmp_path: Path) -> dict:
     return env
 
 
-def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
+def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path, capsys):
     from causeway_core.eval.cli import main as eval_main
     from causeway_core.eval.report import main as report_main
     from causeway_core.eval.trials import ResultsFile
@@ -65,6 +65,7 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
         assert r["result"]["switch_step"] == 30
         assert r["result"]["dev_untrained"] is True
         assert r["result"]["torch_threads"] == 1
+        assert r["result"]["n_action_steps"] == 8  # the dev bundle's config.json (eval.yaml: null)
     by_method = {r["spec"]["method"]: r["result"] for r in records if r["spec"]["source"] == "button"}
     # the causeway controller engages the schedule; bare never writes; references act at the switch
     assert by_method["causeway"]["engaged"] and by_method["causeway"]["first_phase"] is not None
@@ -96,6 +97,20 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path):
     for r in scratch_recs:
         assert "error" not in r["result"], r["result"]
         assert r["result"]["success"] or r["result"]["steps"] == 12  # the from-scratch horizon
+        assert r["result"]["n_action_steps"] == 8
+
+    # --n-action-steps overrides the bundle's re-planning period: 12 steps at 3 per chunk = 4 plans (2 at 8)
+    replanned = tmp_path / "replanned.jsonl"
+    assert eval_main(["scratch", "--bundle", str(dev_bundle), "--label", "dev", "--results", str(replanned),
+                      "--tasks", "button", "--n-action-steps", "3", *TINY]) == 0
+    (rec,) = ResultsFile(replanned).records()
+    assert rec["result"]["n_action_steps"] == 3
+    assert rec["result"]["plans"] == -(-rec["result"]["steps"] // 3)
+    assert [r["result"]["plans"] for r in scratch_recs] == [-(-r["result"]["steps"] // 8) for r in scratch_recs]
+    capsys.readouterr()
+    assert eval_main(["scratch", "--bundle", str(dev_bundle), "--label", "dev", "--results", str(tmp_path / "x.jsonl"),
+                      "--tasks", "button", "--n-action-steps", "17", *TINY]) == 2  # > the dev bundle's 16 per chunk
+    assert "n_action_steps must be 0 (the bundle's, 8) or an integer in [1, chunk length 16], got 17" in capsys.readouterr().err
 
     out = tmp_path / "report"
     assert report_main([str(results), "--out", str(out)]) == 0

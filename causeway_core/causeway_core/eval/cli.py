@@ -52,6 +52,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rollouts", type=int, default=None)
     p.add_argument("--target-horizon", type=int, default=None, help="steps after the switch, and from scratch")
     p.add_argument("--source-horizon", type=int, default=None)
+    p.add_argument("--n-action-steps", type=int, default=None,
+                   help="actions executed per decoded chunk (default: eval.yaml's, else the bundle's)")
     p.add_argument("--render-size", type=int, default=None, help="square camera images (dev/CI only)")
     p.add_argument("--image-age-steps", type=int, default=None,
                    help="images this many steps older than the joint state (eval.yaml render.image_age_steps)")
@@ -186,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = with_overrides(load_eval_config(args.config), n_initial_states=args.initial_states,
                                 rollouts=args.rollouts, target_horizon=args.target_horizon,
-                                source_horizon=args.source_horizon)
+                                source_horizon=args.source_horizon, n_action_steps=args.n_action_steps)
         config = dataclasses.replace(config, render=dataclasses.replace(config.render, **render))
     except ConfigError as exc:
         raise SystemExit(f"causeway eval: {exc}") from None

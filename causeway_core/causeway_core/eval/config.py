@@ -25,14 +25,15 @@ METHODS = STEERING_METHODS + REFERENCE_METHODS
 class ProtocolConfig:
     """timings: subset of ("30", "60", "done"); source_horizon: steps A gets to complete before a
     "done" switch; target_horizon: steps B gets after the switch, and from scratch (ρ_B, so the
-    islands table compares like for like); n_action_steps: actions per chunk."""
+    islands table compares like for like); n_action_steps: actions executed per chunk (None: the
+    bundle's, config.json ``n_action_steps``)."""
 
     timings: tuple[str, ...] = TIMINGS
     n_initial_states: int = 8
     rollouts: int = 3
     source_horizon: int = 200
     target_horizon: int = 250
-    n_action_steps: int = 8
+    n_action_steps: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "timings", tuple(str(t) for t in self.timings))
@@ -40,6 +41,8 @@ class ProtocolConfig:
         if bad or not self.timings:
             raise ConfigError(f"timings must be a non-empty subset of {TIMINGS}, got {list(self.timings)}")
         for name in ("n_initial_states", "rollouts", "source_horizon", "target_horizon", "n_action_steps"):
+            if name == "n_action_steps" and self.n_action_steps is None:
+                continue
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.source_horizon <= 60 and "60" in self.timings:

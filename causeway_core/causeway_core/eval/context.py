@@ -40,6 +40,7 @@ class EvalContext:
     reentry: Any  # ReentryLibrary
     gains: Any  # GainProfile
     gain_profile: str
+    n_action_steps: int  # protocol.n_action_steps, or the bundle's
     schedule_config: Any
     basin_config: Any
     dev_untrained: bool
@@ -60,6 +61,7 @@ def load_policy_bundle(path: str | Path, library, basin_config, device: str, gai
 def build_context(spec: ContextSpec) -> EvalContext:
     import torch
 
+    from causeway_core.bundle import resolve_n_action_steps
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.eval.demos import is_dev_bundle
     from causeway_core.tasks import load_task_library
@@ -76,6 +78,7 @@ def build_context(spec: ContextSpec) -> EvalContext:
         world.cameras = {n: dataclasses.replace(c, width=size, height=size) for n, c in world.cameras.items()}
     return EvalContext(spec=spec, world=world, kinematics=world.kin, library=library, policy=bundle.policy,
                        reentry=bundle.reentry, gains=bundle.gains, gain_profile=bundle.gain_profile,
+                       n_action_steps=resolve_n_action_steps(spec.config.protocol.n_action_steps, bundle),
                        schedule_config=schedule_config, basin_config=basin_config,
                        dev_untrained=is_dev_bundle(spec.bundle), notes=tuple(notes))
 

@@ -179,7 +179,7 @@ def run_tolerance(spec: TrialSpec, ctx) -> dict[str, Any]:
     xi = object_centric_state(task, pe, Re, controller.gripper(ro), ro.object_positions)
     basin = ctx.reentry[spec.target].basin.contains(xi)
     controller.instruct(task.instruction)
-    driver = Driver(ctx, controller, ctx.config.protocol.n_action_steps)
+    driver = Driver(ctx, controller)
     success, steps = world.success(spec.target), 0
     while steps < ctx.config.diagnostics.tolerance.horizon and not success:
         driver.step()

@@ -96,7 +96,7 @@ def build_controller(ctx, method: str):
     from causeway_core.controller import CausewayController, ControllerConfig
 
     cfg: EvalConfig = ctx.config
-    n = cfg.protocol.n_action_steps
+    n = ctx.n_action_steps
     policy, engine, contrastive = ctx.policy, None, None
     if method == "causeway":
         cc = ControllerConfig(method="causeway", n_action_steps=n)

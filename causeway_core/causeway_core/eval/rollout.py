@@ -110,12 +110,12 @@ class Driver:
     ``camera``: the :class:`CameraLag` to observe through (default: a new one at eval.yaml's
     ``render.image_age_steps``); pass the previous driver's to keep its image history."""
 
-    def __init__(self, ctx, controller, n_action_steps: int, camera: CameraLag | None = None):
+    def __init__(self, ctx, controller, camera: CameraLag | None = None):
         self.ctx = ctx
         self.world = ctx.world
         self.camera = camera or CameraLag(ctx.world, ctx.config.render.image_age_steps)
         self.controller = controller
-        self.n = int(n_action_steps)
+        self.n = controller.config.n_action_steps
         self.chunk: np.ndarray | None = None
         self.k = 0
         self.last_action = np.zeros(7)
@@ -248,11 +248,11 @@ def start_bare(spec: TrialSpec, ctx, task: str, seed: int | None = None) -> Driv
     ctx.world.reset(task, spec.init_index, spec.rollout, render=False)
     controller, _ = build_controller(ctx, "bare")
     controller.instruct(ctx.library[task].instruction)
-    return Driver(ctx, controller, ctx.config.protocol.n_action_steps)
+    return Driver(ctx, controller)
 
 
 def _plan_stats(stats: Counter, write_norms: list[float]) -> dict[str, Any]:
-    return {"write_plans": int(stats["write_plans"]),
+    return {"plans": int(stats["plans"]), "write_plans": int(stats["write_plans"]),
             "mean_write_norm": float(np.mean(write_norms)) if write_norms else 0.0,
             "write_fallbacks": int(stats["write_fallbacks"]),
             "plan_errors": int(stats["plan_errors"]),
@@ -341,7 +341,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
 
     # B's driver goes on with A's image history, unless placement teleported the arm (no step passed)
     camera = None if spec.method == "placement" else driver_a.camera
-    driver_b = Driver(ctx, controller, cfg.n_action_steps, camera=camera)
+    driver_b = Driver(ctx, controller, camera=camera)
     handoff_step = None
     while t_after < cfg.target_horizon and not success:
         wobs, decision = driver_b.step()
@@ -383,14 +383,16 @@ def phase_trace(phases: list[str]) -> list[list]:
 
 def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     """Dispatch on the trial kind (switch and scratch here; diagnostics in
-    :mod:`causeway_core.eval.diagnostics`)."""
+    :mod:`causeway_core.eval.diagnostics`); the result also names the re-planning period it ran at."""
     if spec.kind == "switch":
-        return run_switch_trial(spec, ctx)
-    if spec.kind == "scratch":
-        return run_scratch_trial(spec, ctx)
-    from causeway_core.eval import diagnostics
+        result = run_switch_trial(spec, ctx)
+    elif spec.kind == "scratch":
+        result = run_scratch_trial(spec, ctx)
+    else:
+        from causeway_core.eval import diagnostics
 
-    return diagnostics.run_diagnostic_trial(spec, ctx)
+        result = diagnostics.run_diagnostic_trial(spec, ctx)
+    return {**result, "n_action_steps": ctx.n_action_steps}
 
 
 __all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "phase_trace", "robot_observation",

@@ -500,6 +500,7 @@ def redecode(bag: str | Path, config: RedecodeConfig) -> DivergenceReport:
             control_dt=1.0 / float(params["control_rate_hz"]), cameras=cameras)
     except Exception as exc:  # noqa: BLE001 - whatever fails in loading, the bundle is unusable
         raise RedecodeError(f"cannot load policy bundle {policy}: {type(exc).__name__}: {exc}") from exc
+    params["n_action_steps"] = controller.config.n_action_steps  # 0 (the bundle's) resolved
     recorded_sha = read_run_metadata(files).get("causeway_run", {}).get("policy_checkpoint_sha256") or ""
 
     rec = _read(files, cameras)

@@ -131,3 +131,36 @@ def test_joint_target_applies_the_action_in_the_world_frame(bundle_path, world):
     np.testing.assert_allclose(so3_log(R2 @ R.T), action[3:6], atol=5e-3)  # R+ = Exp(dr) R
     with pytest.raises(ValueError):
         ctl.joint_target(obs.joint_positions, [np.nan] * 7)
+
+
+def test_the_bundle_sets_the_replanning_period_and_an_override_must_fit_a_chunk(bundle_path, tmp_path):
+    """config.json's n_action_steps (LeRobot's field) is the controller's period; 0/None keeps it."""
+    import json
+    import shutil
+
+    from causeway_core.bundle import bundle_n_action_steps, load_bundle, resolve_n_action_steps
+    from causeway_core.config import load_basin_config
+    from causeway_core.tasks import load_task_library
+
+    library, basin = load_task_library(), load_basin_config()
+    b = load_bundle(bundle_path, library, basin)
+    assert (b.n_action_steps, b.policy.chunk_length) == (8, 16)  # make_dev_bundle's config
+    assert resolve_n_action_steps(None, b) == resolve_n_action_steps(0, b) == 8
+    assert resolve_n_action_steps(16, b) == 16
+    for bad in (17, -1, 2.5, True):
+        with pytest.raises(ValueError, match=r"n_action_steps must be 0 \(the bundle's, 8\)"):
+            resolve_n_action_steps(bad, b)
+
+    copy = shutil.copytree(bundle_path, tmp_path / "copy")
+    cfg = json.loads((copy / "config.json").read_text())
+    for value, expected in ((3, 3), (None, 16)):  # None: the field absent → whole chunks
+        if value is None:
+            cfg.pop("n_action_steps")
+        else:
+            cfg["n_action_steps"] = value
+        (copy / "config.json").write_text(json.dumps(cfg))
+        assert bundle_n_action_steps(copy, 16) == expected
+    cfg["n_action_steps"] = 0
+    (copy / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match=r"config.json: n_action_steps must be an integer in \[1, chunk length 16\], got 0"):
+        bundle_n_action_steps(copy, 16)

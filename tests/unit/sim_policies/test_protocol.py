@@ -69,7 +69,8 @@ def base_ctx():
     reentry = ReentryLibrary.from_demonstrations(demos, library, basin, schedule)
     return EvalContext(spec=ContextSpec("(none)", "test", load_eval_config()), world=world, kinematics=world.kin,
                        library=library, policy=None, reentry=reentry, gains=load_gain_profile("flow"),
-                       gain_profile="flow", schedule_config=schedule, basin_config=basin, dev_untrained=True)
+                       gain_profile="flow", n_action_steps=8, schedule_config=schedule, basin_config=basin,
+                       dev_untrained=True)
 
 
 def _ctx(base, policy, **protocol):
