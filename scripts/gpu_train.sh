@@ -47,9 +47,10 @@ set -euo pipefail
 budget="${1:-420}"
 heads="${HEADS:-parallel flow diffusion}"   # HEADS="flow" trains one head with the whole GPU
 out="${OUT:-/tmp/out}"
+ck="${CK:-/tmp/ck}"                 # CK= and OUT= apart: two runs of one head at once on one machine
 mkdir -p "$out" /tmp/site
 carry="${CARRY:-.carry}"
-python3 -m pip install -q --no-index --no-deps --target /tmp/site "$carry"/wheels/*.whl
+[ -d /tmp/site/lerobot ] || python3 -m pip install -q --no-index --no-deps --target /tmp/site "$carry"/wheels/*.whl
 python3 -c "import cv2" 2>/dev/null || { mkdir -p /tmp/shim; echo '# shim: lerobot.policies imports cv2 (groot); training never calls it' > /tmp/shim/cv2.py; }
 export PYTHONPATH="/tmp/site:$PWD/causeway_core:/tmp/shim" HF_HUB_OFFLINE=1 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
@@ -58,7 +59,7 @@ pids=()
 for head in $heads; do
   python3 -m causeway_core.policies.train --head "$head" --config gpu --device cuda \
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
-    --output "/tmp/ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
+    --output "$ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
     ${EMA:+--ema-decay "$EMA"} ${STEPS:+--steps "$STEPS"} \
     > "$out/train_$head.log" 2>&1 &
@@ -68,6 +69,6 @@ status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 tail -n 3 "$out"/train_*.log
 for head in $heads; do  # the trained files only: unpacked over checkpoints/sim/<head>, they leave the
-  tar -C /tmp/ck -cf "$out/ck_$head.tar" "checkpoints/sim/$head"  # bundle's causeway.yaml and reentry/ as they are
+  tar -C "$ck" -cf "$out/ck_$head.tar" "checkpoints/sim/$head"  # bundle's causeway.yaml and reentry/ as they are
 done
 exit $status
