@@ -72,9 +72,13 @@ def bundle_n_action_steps(path: str | Path, chunk_length: int) -> int:
     value = json.loads(cfg.read_text()).get("n_action_steps") if cfg.is_file() else None
     if value is None:
         return int(chunk_length)
-    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= chunk_length:
+    if not _fits_a_chunk(value, chunk_length):
         raise ValueError(f"{cfg}: n_action_steps must be an integer in [1, chunk length {chunk_length}], got {value!r}")
     return value
+
+
+def _fits_a_chunk(value, chunk_length: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= chunk_length
 
 
 def resolve_n_action_steps(override: int | None, bundle: PolicyBundle) -> int:
@@ -83,7 +87,7 @@ def resolve_n_action_steps(override: int | None, bundle: PolicyBundle) -> int:
     if not override:
         return bundle.n_action_steps
     chunk = int(bundle.policy.chunk_length)
-    if isinstance(override, bool) or not isinstance(override, int) or not 1 <= override <= chunk:
+    if not _fits_a_chunk(override, chunk):
         raise ValueError(f"n_action_steps must be 0 (the bundle's, {bundle.n_action_steps}) or an integer in "
                          f"[1, chunk length {chunk}], got {override!r}")
     return override
