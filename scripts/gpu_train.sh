@@ -38,9 +38,14 @@
 #     CARRY=.carry/one FRAMES="/tmp/stage/frames_s10_stride3.pt .carry/tables/frames_s20_stride4.pt \
 #       .carry/tables/frames_s30_stride6.pt" bash scripts/gpu_train.sh 470
 #   (.carry/one/ holding wheels/ and instruction_embeddings.json). 10.0-10.2k steps x 256 per head, 440 s.
+# Training imports neither transformers nor tokenizers (checked 2026-12-18 with both blocked), so
+# their wheels (13.5 of the 16 MB) can stay behind to leave room for tables. A table's images can
+# be thinned further without re-reading the dataset: FrameTable.load(p).with_observation_stride(2K)
+# of a stride-K table keeps every 2K-th step.
 # Fine-tuning a checkpoint instead: INIT_FROM=<dir holding <head>/> LR=1e-4 (causeway train --init-from).
 # Weight averaging: EMA=0.999 saves the weights' moving average (causeway train --ema-decay).
-# More steps than the preset's 12,000: STEPS=N (the time budget still cuts them to fit).
+# More steps than the preset's 12,000: STEPS=N (the time budget still cuts them to fit). SEED=N: the
+# training seed (default 0: the committed heads').
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
@@ -61,7 +66,7 @@ for head in $heads; do
     --frames ${FRAMES:-$carry/frames.pt} --instruction-embeddings "$carry/instruction_embeddings.json" \
     --output "$ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
-    ${EMA:+--ema-decay "$EMA"} ${STEPS:+--steps "$STEPS"} \
+    ${EMA:+--ema-decay "$EMA"} ${STEPS:+--steps "$STEPS"} ${SEED:+--seed "$SEED"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done
