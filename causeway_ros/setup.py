@@ -18,6 +18,7 @@ setup(
     zip_safe=True,
     description="Causeway ROS 2 nodes for the UFACTORY xArm 6.",
     license="Apache-2.0",
+    extras_require={"test": ["pytest"]},  # colcon test runs test/ with pytest
     entry_points={
         "console_scripts": [
             "policy_node = causeway_ros.policy_node:main",

@@ -31,4 +31,5 @@ setup(
     zip_safe=True,
     description="Causeway hardware configuration (data only).",
     license="Apache-2.0",
+    extras_require={"test": ["pytest"]},  # colcon test runs test/ with pytest
 )

@@ -19,7 +19,7 @@ setup(
     maintainer_email="causeway@example.com",
     description="MuJoCo xArm 6 twin of the Causeway cell and its ROS 2 sim_node.",
     license="Apache-2.0",
-    tests_require=["pytest"],
+    extras_require={"test": ["pytest"]},  # colcon test runs test/ with pytest
     entry_points={
         "console_scripts": [
             "sim_node = sim_bridge.sim_node:main",
