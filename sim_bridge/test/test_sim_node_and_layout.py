@@ -6,11 +6,12 @@ from importlib.metadata import distribution
 from pathlib import Path
 
 import pytest
-import yaml
-from hardware_config import source_dir
 
-LAYOUT = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "layout.yaml").read_text())
-WORKSPACE = yaml.safe_load((source_dir() / "config" / "safety.yaml").read_text())["workspace"]
+from causeway_core.safety import SafetyConfig
+from sim_bridge.config import LayoutConfig
+
+LAYOUT = LayoutConfig.load()
+WORKSPACE = SafetyConfig.load().workspace
 
 
 def test_sim_node_is_the_one_executable_and_resolves_to_its_main():
@@ -20,15 +21,14 @@ def test_sim_node_is_the_one_executable_and_resolves_to_its_main():
     assert any((Path(p) / "lib" / "sim_bridge" / "sim_node").is_file() for p in prefixes if p)
 
 
-@pytest.mark.parametrize("name", sorted(LAYOUT["objects"]))
+@pytest.mark.parametrize("name", sorted(LAYOUT.objects))
 def test_every_object_stays_on_the_table_and_inside_the_tcp_workspace(name):
     """With its largest nominal offset an object's centre (m, link_base frame) is on the table
     top and inside the workspace box the safety envelope confines the TCP to, so no task needs a
     command the robot would refuse."""
-    x, y = LAYOUT["objects"][name]["nominal_xy"]
-    reach = LAYOUT["initial_states"]["nominal_offset"][name]["xy"]
-    (cx, cy), (hx, hy) = LAYOUT["table"]["center"], LAYOUT["table"]["half_size"]
+    x, y = LAYOUT.objects[name]["nominal_xy"]
+    reach = LAYOUT.nominal_offset[name]["xy"]
+    (cx, cy), (hx, hy) = LAYOUT.table["center"], LAYOUT.table["half_size"]
     assert abs(x - cx) + reach < hx and abs(y - cy) + reach < hy, f"{name} off the table"
-    for value, axis in ((x, "x"), (y, "y")):
-        lo, hi = WORKSPACE[axis]
+    for value, (lo, hi), axis in ((x, WORKSPACE.x, "x"), (y, WORKSPACE.y, "y")):
         assert lo < value - reach and value + reach < hi, f"{name} outside the workspace in {axis}"
