@@ -11,10 +11,9 @@
 # take the smallest α whose median change of J^c reaches the target (position +0.10 m, approach
 # +0.30 rad, roll +0.30 rad, gripper +4.0 on the chunk sums; the largest α on the ladder when
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
-# 2026-12-17, parallel and flow then fine-tuned on the PRESS demos;
-# docs/results/policies/calibration_<head>.json; diffusion again after its sampler changed to
-# DDIM η = 1), at the rule's value but for flow's position and gripper (below); `pi05` is a
-# PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
+# 2026-12-17, then fine-tuned on the PRESS demos; docs/results/policies/calibration_<head>.json),
+# at the rule's value but for flow's position and gripper and diffusion's position (below);
+# `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
     position: 8.0   # median ΔJ^p 0.1005 m at 4, 0.20 at 8. The rule gives 4 by 0.5 mm, but at 4 none of 24
@@ -29,11 +28,13 @@ profiles:
     approach: 32.0  # 0.04 rad at 32: target not reached
     roll_max: 16.0  # 0.58 rad at 16 (0.28 at 8)
     gripper: 8.0    # 6.1 at 8 (2.9 at 4)
-  diffusion:   # calibration_diffusion.json, decoding with DDIM η = 1 (2026-12-18; at η = 0 the rule gave 4/32/4/4)
-    position: 8.0   # 0.24 m at 8 (0.09 at 4)
-    approach: 32.0  # 0.41 rad at 32 (0.24 at 16)
-    roll_max: 8.0   # 1.6 rad at 8 (0.17 at 4)
-    gripper: 8.0    # 21 at 8 (2.6 at 4)
+  diffusion:   # calibration_diffusion.json: the EMA fine-tune (2026-12-18), decoding with DDIM η = 1
+    position: 8.0   # 0.102 m at 4, 0.24 at 8. The rule gives 4 by 2 mm, but the 24 Causeway probe switches into
+                    # the button at step 30 pressed it in 3 at 4 and in 8 at 8 (bare: 0;
+                    # docs/results/sweep/causeway_probe_diffusion_p{4,8}.jsonl)
+    approach: 32.0  # 0.42 rad at 32 (0.24 at 16)
+    roll_max: 8.0   # 1.6 rad at 8 (0.16 at 4)
+    gripper: 8.0    # 21 at 8 (2.9 at 4)
   pi05:        # real robot: LeRobot pi0.5, action expert layer 15 (paper Sec. V-A)
     position: 1.0
     approach: 0.5
