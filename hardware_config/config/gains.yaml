@@ -31,7 +31,8 @@ profiles:
   diffusion:   # calibration_diffusion.json: the EMA fine-tune (2026-12-18), decoding with DDIM η = 1
     position: 8.0   # 0.102 m at 4, 0.24 at 8. The rule gives 4 by 2 mm, but the 24 Causeway probe switches into
                     # the button at step 30 pressed it in 3 at 4 and in 8 at 8 (bare: 0;
-                    # docs/results/sweep/causeway_probe_diffusion_p{4,8}.jsonl)
+                    # docs/results/sweep/causeway_probe_diffusion_p{4,8}.jsonl, 8 actions per chunk;
+                    # 17 at 8 re-planning every 4, the bundle's setting: causeway_probe_diffusion_n4.jsonl)
     approach: 32.0  # 0.42 rad at 32 (0.24 at 16)
     roll_max: 8.0   # 1.6 rad at 8 (0.16 at 4)
     gripper: 8.0    # 21 at 8 (2.9 at 4)
