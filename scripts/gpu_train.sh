@@ -45,7 +45,7 @@
 # Fine-tuning a checkpoint instead: INIT_FROM=<dir holding <head>/> LR=1e-4 (causeway train --init-from).
 # Weight averaging: EMA=0.999 saves the weights' moving average (causeway train --ema-decay).
 # More steps than the preset's 12,000: STEPS=N (the time budget still cuts them to fit). SEED=N: the
-# training seed (default 0: the committed heads').
+# training seed (default 0: the committed heads'). ACTION_NORM=min_max: `--action-normalization`.
 # Output: $OUT/ck_<head>.tar, one per head (the device returns files of at most 16 MB each)
 # Usage (device): bash scripts/gpu_train.sh [TIME_BUDGET_S]  (each head fits its steps into it)
 set -euo pipefail
@@ -67,6 +67,7 @@ for head in $heads; do
     --output "$ck/checkpoints/sim/$head" --time-budget-s "$budget" --log-every 1000 \
     --threads 4 --batch-size "${BATCH:-256}" ${INIT_FROM:+--init-from "$INIT_FROM/$head"} ${LR:+--lr "$LR"} \
     ${EMA:+--ema-decay "$EMA"} ${STEPS:+--steps "$STEPS"} ${SEED:+--seed "$SEED"} \
+    ${ACTION_NORM:+--action-normalization "$ACTION_NORM"} \
     > "$out/train_$head.log" 2>&1 &
   pids+=($!)
 done

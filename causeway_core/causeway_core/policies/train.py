@@ -71,6 +71,7 @@ PRESETS = {
                        warmup_steps=500, shift_px=4),
 }
 CHUNK_SIZE = 16  # H, same for every head
+ACTION_NORMALIZATIONS = ("mean_std", "min_max")
 N_ACTION_STEPS = 8  # executed per inference at 10 Hz
 
 
@@ -96,6 +97,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--init-from", default=None,
                    help="fine-tune this trained checkpoint (same head and --config; its normalisation is kept)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
+    p.add_argument("--action-normalization", choices=ACTION_NORMALIZATIONS, default=None,
+                   help="how actions are normalised for the network (default: the --init-from checkpoint's, "
+                        "else mean_std); min_max maps the demos' range to [-1, 1], and a diffusion head then "
+                        "clips each DDIM step's x0 estimate to it")
     p.add_argument("--ema-decay", type=float, default=0.0,
                    help="save the exponential moving average of the weights with this decay (0: the last weights)")
     p.add_argument("--threads", type=int, default=None,
@@ -112,7 +117,9 @@ def resolve_device(name: str) -> torch.device:
     return dev
 
 
-def build_policy(head: str, preset: TrainPreset, table, device: torch.device, stats=None):
+def build_policy(head: str, preset: TrainPreset, table, device: torch.device, stats=None,
+                 action_normalization: str = "mean_std"):
+    from lerobot.configs import NormalizationMode
     from lerobot.configs.types import FeatureType, PolicyFeature
 
     from causeway_core.policies.sim_vla import SimVLAConfig, SimVLAPolicy, make_sim_vla_pre_post_processors
@@ -126,6 +133,8 @@ def build_policy(head: str, preset: TrainPreset, table, device: torch.device, st
         dim_model=preset.dim_model, dim_action=preset.dim_action, n_heads=preset.n_heads,
         n_context_layers=preset.n_context_layers, n_decoder_layers=preset.n_decoder_layers,
         write_layer=preset.write_layer, optimizer_lr=preset.lr,
+        normalization_mapping={"VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.MEAN_STD,
+                               "ACTION": NormalizationMode(action_normalization.upper())},
     )
     policy = SimVLAPolicy(cfg).to(device)
     pre, post = make_sim_vla_pre_post_processors(cfg, table.stats if stats is None else stats)
@@ -133,11 +142,14 @@ def build_policy(head: str, preset: TrainPreset, table, device: torch.device, st
 
 
 def checkpoint_start(path: str | Path, head: str, preset: TrainPreset, table):
-    """(state_dict, normalisation stats) of a trained checkpoint to fine-tune, checked against the run.
+    """(state_dict, normalisation stats, action normalisation) of a trained checkpoint to fine-tune,
+    checked against the run.
 
     The stats are read off the checkpoint's own NormalizerProcessorStep: the network maps inputs
     normalised by them, so fine-tuning on new demonstrations keeps them rather than the new table's.
     """
+    from lerobot.configs import NormalizationMode
+
     from causeway_core.policies.sim_vla.loading import load_sim_vla
 
     loaded = load_sim_vla(path, "cpu")
@@ -156,7 +168,7 @@ def checkpoint_start(path: str | Path, head: str, preset: TrainPreset, table):
     normalizer = next(step for step in loaded.preprocessor.steps if hasattr(step, "stats") and step.stats)
     stats = {k: {s: torch.as_tensor(v, dtype=torch.float32).cpu() for s, v in normalizer.stats[k].items()}
              for k in ("observation.state", "action")}
-    return loaded.policy.state_dict(), stats
+    return loaded.policy.state_dict(), stats, NormalizationMode(cfg.normalization_mapping["ACTION"]).value.lower()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -201,9 +213,10 @@ def main(argv: list[str] | None = None) -> int:
         SHARED_INSTRUCTION_ENCODER.load(args.instruction_embeddings)
     SHARED_INSTRUCTION_ENCODER.encode(table.tasks)  # all dataset instructions (fails clearly if unencodable)
 
-    start_weights, stats = (checkpoint_start(args.init_from, args.head, preset, table) if args.init_from
-                            else (None, table.stats))
-    policy, pre, post = build_policy(args.head, preset, table, device, stats)
+    start_weights, stats, start_normalization = (checkpoint_start(args.init_from, args.head, preset, table)
+                                                 if args.init_from else (None, table.stats, "mean_std"))
+    action_normalization = args.action_normalization or start_normalization
+    policy, pre, post = build_policy(args.head, preset, table, device, stats, action_normalization)
     if start_weights is not None:
         policy.load_state_dict(start_weights)
     n_params = sum(p.numel() for p in policy.parameters())
@@ -293,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         "init_from": args.init_from,
         "lr": lr,
         "ema_decay": args.ema_decay,
+        "action_normalization": action_normalization,
         "dataset": dataset_desc,
         "dataset_sha256": table.source_hash,
         "frames": len(table),

@@ -224,6 +224,45 @@ def test_ddim_eta_keeps_the_noise_marginals_and_injects_fresh_noise_only_when_po
     assert torch.equal(model.decode(torch.zeros(64, 4, model.config.dim_model)), chunk)
 
 
+@pytest.mark.parametrize("action_mode", ["MEAN_STD", "MIN_MAX"])
+def test_ddim_clips_the_x0_estimate_to_the_min_max_box_only_for_min_max_actions(action_mode):
+    """With min-max-normalised actions the demos lie in [-1, 1], and every DDIM step's x0 estimate is
+    clipped to that box (Diffusion Policy's clip_sample): an ε-predictor that overshoots cannot take
+    the chunk outside the demonstrated range, and a chunk inside it is decoded exactly as without the
+    clip. Mean-std actions have no box: nothing is clipped."""
+    from lerobot.configs import NormalizationMode
+
+    from causeway_core.policies.sim_vla import SimVLAPolicy
+
+    modes = {"VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.MEAN_STD,
+             "ACTION": NormalizationMode[action_mode]}
+    model = SimVLAPolicy(_small_config("diffusion", num_train_timesteps=100, num_ddim_steps=10,
+                                       normalization_mapping=modes)).model
+    n_train = model.config.num_train_timesteps
+    inside = torch.rand(8, 16, 7) * 1.8 - 0.9
+    outside = inside.clone()
+    outside[..., 0] = 3.0  # an x0 the ε-predictor drives beyond the box
+
+    def oracle_of(clean):
+        def oracle(context, x, t):
+            a_t = model.alphas_cumprod[int(round(float(t[0]) * n_train))]
+            return (x - a_t.sqrt() * clean) / (1 - a_t).sqrt()
+        return oracle
+
+    context = torch.zeros(8, 4, model.config.dim_model)
+    model.head_output = oracle_of(inside)
+    torch.manual_seed(5)
+    assert torch.allclose(model.decode(context), inside, atol=1e-4)
+    model.head_output = oracle_of(outside)
+    torch.manual_seed(5)
+    chunk = model.decode(context)
+    if action_mode == "MIN_MAX":
+        assert float(chunk.abs().max()) <= 1.0
+        assert torch.allclose(chunk[..., 0], torch.ones(8, 16), atol=1e-4)
+    else:
+        assert torch.allclose(chunk, outside, atol=1e-4)
+
+
 def test_ddim_eta_outside_zero_one_is_refused():
     for bad in (-0.1, 1.5):
         with pytest.raises(ValueError, match="ddim_eta"):

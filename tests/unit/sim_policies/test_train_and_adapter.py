@@ -183,6 +183,31 @@ def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_normalisation(tiny
               "--lr", "0", "--output", str(tmp_path / "y"), "--device", "cpu"])
 
 
+def test_action_normalisation_is_the_checkpoints_unless_chosen(tiny_checkpoints, tiny_dataset, tmp_path):
+    """--action-normalization: a fine-tune keeps the checkpoint's (mean-std here) by default; min_max
+    is written into the config, the run's record and the postprocessor, which maps the normalised
+    box [-1, 1] back onto the demos' action range."""
+    from lerobot.configs import NormalizationMode
+
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+    from causeway_core.policies.train import main
+
+    common = ["--head", "diffusion", "--dataset", str(tiny_dataset), "--config", "cpu-small", "--steps", "1",
+              "--lr", "1e-9", "--init-from", str(tiny_checkpoints["diffusion"]), "--device", "cpu"]
+    assert main(common + ["--output", str(tmp_path / "kept")]) == 0
+    assert main(common + ["--action-normalization", "min_max", "--output", str(tmp_path / "mm")]) == 0
+    kept, mm = load_sim_vla(tmp_path / "kept"), load_sim_vla(tmp_path / "mm")
+    assert kept.policy.config.normalization_mapping["ACTION"] == NormalizationMode.MEAN_STD
+    assert mm.policy.config.normalization_mapping["ACTION"] == NormalizationMode.MIN_MAX
+    assert json.loads((tmp_path / "mm" / "training.json").read_text())["action_normalization"] == "min_max"
+    stats = _normaliser_stats(tmp_path / "mm")["action"]
+    box = torch.stack([-torch.ones(7), torch.ones(7)])[None]  # (1, 2, 7): the box's two corners
+    torch.testing.assert_close(mm.postprocessor(box)[0], torch.stack([torch.as_tensor(stats["min"]),
+                                                                      torch.as_tensor(stats["max"])]).float())
+    with pytest.raises(SystemExit):
+        main(common + ["--action-normalization", "quantiles", "--output", str(tmp_path / "bad")])
+
+
 def test_ema_weights_average_the_trajectory_with_warm_up(tiny_checkpoints, tiny_dataset, tmp_path):
     """--ema-decay: the saved weights are the moving average, not the last step's. One step from a
     checkpoint with the warm-up decay min(0.5, 1/10) = 0.1 gives 0.1 w_0 + 0.9 w_1, where w_1 is what

@@ -18,7 +18,8 @@ heads differ in what enters the stream and how often it runs (K of Eq. 7):
                 decoded by K = ``num_flow_steps`` Euler steps from t = 1 (noise) to t = 0;
   * diffusion — DiT blocks with adaLN-zero time conditioning (GR00T N1.5 style), ε-prediction
                 DDPM (squared-cosine schedule, ``num_train_timesteps``), decoded by K =
-                ``num_ddim_steps`` DDIM steps (stochastic by ``ddim_eta``; noise from torch's RNG).
+                ``num_ddim_steps`` DDIM steps (stochastic by ``ddim_eta``; noise from torch's RNG);
+                with min-max-normalised actions each step's x0 estimate is clipped to [-1, 1].
 
 Write site (Eq. 6): the output of decoder block ``write_layer`` — a (B, N, D) tensor whose N
 tokens are all action tokens — runs once per decoding step, so a forward hook that adds 1_N δᵀ
@@ -37,6 +38,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from lerobot.configs import NormalizationMode
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
 
@@ -237,12 +239,15 @@ class SimVLAModel(nn.Module):
         n_train = cfg.num_train_timesteps
         steps = self.ddim_timesteps()
         ac = self.alphas_cumprod
+        clip_x0 = cfg.normalization_mapping["ACTION"] == NormalizationMode.MIN_MAX
         for i, step in enumerate(steps):
             a_t = ac[step]
             a_prev = ac[steps[i + 1]] if i + 1 < len(steps) else torch.ones((), device=ac.device)
             t = torch.full((b,), step / n_train, device=context.device)
             eps = self.head_output(context, x, t)
             x0 = (x - (1 - a_t).sqrt() * eps) / a_t.sqrt()
+            if clip_x0:  # min-max-normalised actions live in [-1, 1] (Diffusion Policy's clip_sample)
+                x0 = x0.clamp(-1.0, 1.0)
             sigma = cfg.ddim_eta * ((1 - a_prev) / (1 - a_t) * (1 - a_t / a_prev)).sqrt()
             x = a_prev.sqrt() * x0 + (1 - a_prev - sigma**2).clamp(min=0).sqrt() * eps  # ≥ 0 up to rounding
             if cfg.ddim_eta > 0:
