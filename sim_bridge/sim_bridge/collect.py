@@ -15,7 +15,11 @@ expert's clean actions):
   --action-noise SIGMA        DART (Laskey et al., CoRL 2017): Gaussian noise of SIGMA m per axis
                               added to the *executed* translation while the expert moves; the
                               recorded action is the expert's own.
-A third records the expert in the states a trained policy's own mistakes lead to:
+A third makes the corn demos turn one way (``ExpertConfig.corn_grasp_yaw``):
+  --corn-grasp-yaw RAD        of the two TCP yaws across the cob, the expert grasps at the one
+                              nearest this world yaw (default: nearest the TCP's current yaw,
+                              which turns +90 deg or -90 deg in look-alike scenes).
+A fourth records the expert in the states a trained policy's own mistakes lead to:
   --takeover BUNDLE --takeover-after LOW,HIGH
                               expert takeover (HG-DAgger, Kelly et al., ICRA 2019): per episode the
                               policy bundle's bare policy drives for N ~ U{LOW..HIGH} steps (the
@@ -120,6 +124,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="per-episode grasp aim, TCP z relative to the bowl/cob centre (m), drawn uniformly")
     p.add_argument("--action-noise", type=float, default=0.0, metavar="SIGMA",
                    help="DART noise on the executed translation while the expert moves (m per axis)")
+    p.add_argument("--corn-grasp-yaw", type=float, default=None, metavar="RAD",
+                   help="grasp the cob at the TCP yaw across it nearest this world yaw (rad)")
     p.add_argument("--takeover", default=None, metavar="BUNDLE",
                    help="expert takeover: this policy bundle drives first (see --takeover-after)")
     p.add_argument("--takeover-after", default=None, metavar="LOW,HIGH",
@@ -160,14 +166,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return a
 
 
-def episode_expert(grasp_aim: tuple[float, float] | None, rng: np.random.Generator):
+def episode_expert(grasp_aim: tuple[float, float] | None, rng: np.random.Generator,
+                   corn_grasp_yaw: float | None = None):
     """The scripted expert of one episode: the default one, or one whose grasp aim is drawn."""
     from sim_bridge.expert import ExpertConfig, ScriptedExpert
 
     if grasp_aim is None:
-        return ScriptedExpert(), None
+        return ScriptedExpert(ExpertConfig(corn_grasp_yaw=corn_grasp_yaw)), None
     dz = float(rng.uniform(*grasp_aim))
-    return ScriptedExpert(ExpertConfig(bowl_grasp_dz=dz, corn_grasp_dz=dz)), dz
+    return ScriptedExpert(ExpertConfig(bowl_grasp_dz=dz, corn_grasp_dz=dz, corn_grasp_yaw=corn_grasp_yaw)), dz
 
 
 def executed_action(action: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
@@ -223,7 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     n_init = world.layout.n_initial_states
     summary = {"episodes": {}, "failed": {}, "steps": {}, "seed": args.seed,
-               "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise, "grasp_aims_m": {},
+               "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise,
+               "corn_grasp_yaw_rad": args.corn_grasp_yaw, "grasp_aims_m": {},
                "takeover": {"bundle": args.takeover, "after_steps": args.lead_steps, "led_steps": {},
                             "policy_done": {}} if ctx is not None else None}
     t0 = time.time()
@@ -248,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
                     policy_done += 1
                     continue
                 obs = world.observe(render=True)
-            expert, aim = episode_expert(args.grasp_aim, rng)
+            expert, aim = episode_expert(args.grasp_aim, rng, args.corn_grasp_yaw)
             expert.reset(task)
             frames = []
             for _ in range(args.max_steps):

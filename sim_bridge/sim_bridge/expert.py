@@ -51,6 +51,13 @@ class ExpertConfig:
     pregrasp_dz: float = 0.09     # m above the grasp height
     bowl_grasp_dz: float = -0.011 # TCP z relative to the bowl centre
     corn_grasp_dz: float = -0.018 # TCP z relative to the cob centre
+    # Which of the two TCP yaws that put the fingers across the cob (its axis and axis + pi; the
+    # gripper is symmetric) the expert turns to. None: the one nearest the current TCP yaw. The
+    # layout lays the cob along world y (+/- 0.3 rad) and the TCP starts along world x, so that rule
+    # turns by about +90 deg in some scenes and -90 deg in look-alike ones (the demos' open-phase T*
+    # spreads 1.23 rad). A world yaw here instead picks the one nearest it: with pi/2 every corn
+    # demo turns the same way, continuously in the cob's yaw.
+    corn_grasp_yaw: float | None = None
     press_depth: float = 0.011    # m, TCP below the cap's rest top (closed fingertips ~ TCP-2.5 mm)
     press_hold_steps: int = 2     # steps of pushing on after the cap latched (6 of its 12 mm travel)
     place_drop: float = 0.008     # m, object bottom above the support at release
@@ -134,7 +141,8 @@ class ScriptedExpert:
         yaw_now = tcp_yaw(R)
         if obj == "corn":
             cob_yaw = math.atan2(R_obj[1, 0], R_obj[0, 0])
-            yaw = yaw_now + _wrap_half_pi(cob_yaw - yaw_now)  # TCP x parallel to the cob axis
+            ref = yaw_now if self.cfg.corn_grasp_yaw is None else self.cfg.corn_grasp_yaw
+            yaw = ref + _wrap_half_pi(cob_yaw - ref)  # TCP x parallel to the cob axis
             return p_obj + np.array([0, 0, self.cfg.corn_grasp_dz]), yaw
         if obj == "bowl":
             return p_obj + np.array([0, 0, self.cfg.bowl_grasp_dz]), yaw_now

@@ -37,6 +37,35 @@ def test_expert_solves_task(world, task, init_index):
         assert 40 <= e.grasp_step <= 70
 
 
+def test_corn_grasp_yaw_makes_every_corn_demo_turn_the_same_way(world):
+    """The cob lies along world y (+/- 0.3 rad) and the TCP starts along world x: the default expert
+    turns to the nearer of the two yaws across the cob, so scenes on either side of 90 deg turn
+    opposite ways; with ``corn_grasp_yaw`` = pi/2 every scene turns counter-clockwise to a TCP yaw
+    near +pi/2, and still succeeds."""
+    import math
+
+    from sim_bridge.expert import ExpertConfig, ScriptedExpert, tcp_yaw
+
+    def grasp_yaw_and_success(cfg, init_index):
+        world.reset("corn", init_index, 0)
+        e = ScriptedExpert(cfg)
+        e.reset("corn")
+        yaw = None
+        for _ in range(180):
+            world.step(e.act(world))
+            if yaw is None and e.grasp_step is not None:
+                yaw = tcp_yaw(world.ee_pose()[1])
+            if e.phase == "DONE":
+                break
+        return yaw, world.success("corn")
+
+    default = [grasp_yaw_and_success(ExpertConfig(), k) for k in (0, 4)]
+    assert default[0][0] > 0 > default[1][0]  # look-alike scenes, opposite turns
+    for k in (0, 4, 6):
+        yaw, success = grasp_yaw_and_success(ExpertConfig(corn_grasp_yaw=math.pi / 2), k)
+        assert success and abs(yaw - math.pi / 2) < 0.5
+
+
 def test_expert_pushes_on_after_the_button_latched(world):
     """The lift comes ``press_hold_steps`` steps after the latch, with the cap pushed further down
     than it was when it latched (a policy that lifts a step early still presses)."""
