@@ -293,3 +293,31 @@ def test_observation_stride_keeps_every_action_and_samples_only_observed_frames(
         assert torch.equal(batch["action"][b], want)
     with pytest.raises(ValueError, match="stride"):
         full.with_observation_stride(0)
+
+
+def test_without_task_drops_that_tasks_episodes_and_keeps_the_rest_aligned(tiny_dataset):
+    """``without_task``: the frames of the other instructions, in order, each with its own image,
+    state, action and episode end, also on a strided table; the record of the cut is in the hash."""
+    from causeway_core.policies.sim_vla.training_data import FrameTable, load_frame_table
+
+    full = load_frame_table(tiny_dataset, 32).with_observation_stride(2)
+    task = full.tasks[int(full.task_index[0])]
+    cut = full.without_task(task)
+    kept = torch.nonzero(full.task_index != full.tasks.index(task)).flatten()
+    assert 0 < len(cut) == kept.numel() < len(full)
+    assert torch.equal(cut.action, full.action[kept]) and torch.equal(cut.state, full.state[kept])
+    assert task not in [cut.tasks[i] for i in cut.task_index.tolist()]
+    key = "observation.images.front"
+    for new_row, old_row in zip(cut.observed_rows.tolist(), [r for r in full.observed_rows.tolist() if r in set(kept.tolist())]):
+        assert torch.equal(cut.images[key][cut.observed_rows.tolist().index(new_row)],
+                           full.images[key][full.observed_rows.tolist().index(old_row)])
+        assert int(kept[new_row]) == old_row
+    # episode ends: every frame's end is the first frame after its own episode in the cut table
+    for i in range(len(cut)):
+        old_end = int(full.episode_end[kept[i]])
+        assert int(cut.episode_end[i]) == int((kept < old_end).sum())
+    assert cut.source_hash == f"{full.source_hash}-without:{task}"
+    assert cut.num_episodes < full.num_episodes
+    assert isinstance(FrameTable.concat([cut, full]), FrameTable)
+    with pytest.raises(ValueError, match="no episodes"):
+        cut.without_task(task)

@@ -88,6 +88,30 @@ class FrameTable:
         out["observed_rows"] = rows[keep]
         return FrameTable(**out)
 
+    def without_task(self, task: str) -> "FrameTable":
+        """The table without the episodes of instruction ``task`` (to replace one task's demos with
+        others collected differently); ``source_hash`` records the cut, and the state/action stats
+        are recomputed over the frames kept."""
+        task_index, episode_end = self.task_index.cpu(), self.episode_end.cpu()
+        if task not in self.tasks or not bool((task_index == self.tasks.index(task)).any()):
+            raise ValueError(f"no episodes of {task!r} in this table (tasks: {self.tasks})")
+        keep = task_index != self.tasks.index(task)  # (N,) frames kept
+        new_index = torch.cumsum(keep.long(), 0) - 1  # old frame -> new frame
+        rows = self._rows()
+        keep_obs = keep[rows]
+        out = dict(self.__dict__)
+        out.update(
+            images={k: v[keep_obs.to(v.device)] for k, v in self.images.items()},
+            state=self.state[keep.to(self.state.device)], action=self.action[keep.to(self.action.device)],
+            episode_end=new_index[episode_end[keep] - 1] + 1, task_index=task_index[keep],
+            num_episodes=int(torch.unique(episode_end[keep]).numel()),
+            observed_rows=None if self.observed_rows is None else new_index[rows[keep_obs]],
+            source_hash=f"{self.source_hash}-without:{task}",
+        )
+        out["stats"] = {**self.stats, "observation.state": frame_stats(out["state"].cpu()),
+                        "action": frame_stats(out["action"].cpu())}
+        return FrameTable(**out)
+
     def to(self, device: torch.device) -> "FrameTable":
         """The table with its tensors on ``device`` (uint8 frames stay uint8): on a GPU the whole
         table (≈ 0.5 GB at 80 px) fits, so batches are gathered there without host copies."""
