@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -118,9 +119,14 @@ def load_bundle(
     return PolicyBundle(path, policy, reentry, load_gain_profile(name), name, n_action_steps)
 
 
-def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str) -> ReentryLibrary:
+def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str,
+                        tasks: Sequence[str] | None = None) -> ReentryLibrary:
     """Turn a LeRobot checkpoint folder into a policy bundle: T* and S_B(g) from ``dataset`` (the
-    demonstrations the policy learned from) into ``reentry/``, and ``causeway.yaml``."""
+    demonstrations the policy learned from) into ``reentry/``, and ``causeway.yaml``.
+
+    With ``tasks``, only those tasks' T* and S_B(g) are (re)made from ``dataset``; the bundle's
+    other tasks keep theirs (for a policy whose demonstrations of one task were replaced by others,
+    e.g. fine-tuned on new corn demos). Each named task must have episodes in ``dataset``."""
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.demos import load_demonstrations
     from causeway_core.tasks import load_task_library
@@ -129,8 +135,20 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
     policy_type(path)  # a LeRobot checkpoint of a known type
     load_gain_profile(gain_profile)  # the profile exists
     library = load_task_library()
+    basin_config = load_basin_config()
     demos = load_demonstrations(dataset, library)
-    reentry = ReentryLibrary.from_demonstrations(demos, library, load_basin_config(), load_schedule_config())
+    if tasks is not None:
+        unknown = [t for t in tasks if t not in library]
+        missing = [t for t in tasks if t in library and not any(d.task == t for d in demos)]
+        if unknown or missing:
+            problems = ([f"unknown tasks {unknown}"] if unknown else []) + \
+                ([f"no episodes of {missing} in {dataset}"] if missing else [])
+            raise ValueError("tasks: " + "; ".join(problems))
+        kept = ReentryLibrary.load(path / "reentry", library, basin_config)  # raises if the bundle has none
+        demos = [d for d in demos if d.task in tasks]
+    reentry = ReentryLibrary.from_demonstrations(demos, library, basin_config, load_schedule_config())
+    if tasks is not None:
+        reentry = ReentryLibrary({**{n: e for n, e in kept.items() if n not in tasks}, **dict(reentry.items())})
     reentry.save(path / "reentry")
     meta_path = path / "causeway.yaml"
     meta = yaml.safe_load(meta_path.read_text()) if meta_path.is_file() else {}
@@ -147,8 +165,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("checkpoint", type=Path, help="LeRobot checkpoint folder (save_pretrained output)")
     parser.add_argument("--dataset", type=Path, required=True, help="LeRobotDataset the policy was trained on")
     parser.add_argument("--gain-profile", required=True, help="profile name in hardware_config/config/gains.yaml")
+    parser.add_argument("--tasks", help="comma-separated task names: re-make only these tasks' T* and S_B(g) "
+                        "from DATASET, keep the bundle's others")
     args = parser.parse_args(argv)
-    reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile)
+    tasks = None if args.tasks is None else [t.strip() for t in args.tasks.split(",") if t.strip()]
+    try:
+        reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile, tasks)
+    except (ValueError, FileNotFoundError) as e:
+        parser.error(str(e))
     for name, entry in reentry.items():
         phases = ", ".join(f"{ph}: {len(s)} states" for ph, s in entry.basin.sets.items())
         print(f"{name}: T* for {sorted(entry.targets.targets)}; M_B {phases}")

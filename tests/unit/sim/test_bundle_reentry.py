@@ -1,0 +1,77 @@
+"""causeway bundle --tasks: re-make one task's T* and S_B(g) from new demos, keep the others."""
+
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from causeway_core.paths import REPO_ROOT
+
+pytestmark = [pytest.mark.sim, pytest.mark.models]
+pytest.importorskip("mujoco")
+pytest.importorskip("lerobot.datasets.lerobot_dataset")
+
+
+@pytest.fixture(scope="module")
+def one_corn_demo(tmp_path_factory):
+    from sim_bridge.collect import main
+
+    out = tmp_path_factory.mktemp("corn") / "demos"
+    assert main(["--tasks", "corn", "--episodes-per-task", "1", "--out", str(out), "--no-render",
+                 "--repo-id", "test/corn", "--corn-grasp-yaw", "1.5708"]) == 0
+    return out
+
+
+def _same(a, b) -> bool:
+    """Equal, numbers to 1e-12 (a kept T*'s rotation goes through a matrix and back to xyzw)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and set(a) == set(b) and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, float)):
+        return np.allclose(a, b, rtol=0, atol=1e-12)
+    return a == b
+
+
+def _sets(folder):
+    with np.load(folder / "demonstrated_sets.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_bundle_tasks_remakes_only_the_named_task(tmp_path, one_corn_demo):
+    from causeway_core.bundle import load_bundle, main
+    from causeway_core.config import load_basin_config
+    from causeway_core.tasks import load_task_library
+
+    bundle = tmp_path / "parallel"
+    shutil.copytree(REPO_ROOT / "checkpoints" / "sim" / "parallel", bundle)
+    before = yaml.safe_load((bundle / "reentry" / "targets.yaml").read_text())
+    sets_before = _sets(bundle / "reentry")
+    assert before["corn"]["targets"]["open"]["n_demonstrations"] > 1
+
+    assert main([str(bundle), "--dataset", str(one_corn_demo), "--gain-profile", "parallel", "--tasks", "corn"]) == 0
+
+    after = yaml.safe_load((bundle / "reentry" / "targets.yaml").read_text())
+    sets_after = _sets(bundle / "reentry")
+    assert set(after) == set(before)
+    for task in set(before) - {"corn"}:
+        assert _same(after[task], before[task]), task
+        for key in (k for k in sets_before if k.startswith(f"{task}/")):
+            assert np.array_equal(sets_after[key], sets_before[key]), key
+    assert {p: t["n_demonstrations"] for p, t in after["corn"]["targets"].items()} == {"open": 1, "closed": 1}
+    assert not _same(after["corn"], before["corn"])
+    assert len(sets_after["corn/open/source"]) < len(sets_before["corn/open/source"])
+    # the bundle still loads, every task in it, corn's T* the new one
+    reentry = load_bundle(bundle, load_task_library(), load_basin_config()).reentry
+    assert set(reentry) == set(before) and reentry["corn"].targets.targets["open"].n_demonstrations == 1
+
+
+def test_bundle_tasks_refuses_a_task_the_dataset_lacks_and_changes_nothing(tmp_path, one_corn_demo):
+    from causeway_core.bundle import main
+
+    bundle = tmp_path / "parallel"
+    shutil.copytree(REPO_ROOT / "checkpoints" / "sim" / "parallel", bundle)
+    targets = (bundle / "reentry" / "targets.yaml").read_bytes()
+    for tasks in ("button", "corn,dance"):
+        with pytest.raises(SystemExit):
+            main([str(bundle), "--dataset", str(one_corn_demo), "--gain-profile", "parallel", "--tasks", tasks])
+    assert (bundle / "reentry" / "targets.yaml").read_bytes() == targets
