@@ -13,7 +13,7 @@
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
 # 2026-12-17, then fine-tuned on the PRESS demos, diffusion also on one-way corn demos;
 # docs/results/policies/calibration_<head>.json), at the rule's value but for flow's position and
-# gripper (below);
+# gripper and diffusion's position (below);
 # `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
@@ -30,13 +30,15 @@ profiles:
     roll_max: 16.0  # 0.58 rad at 16 (0.28 at 8)
     gripper: 8.0    # 6.1 at 8 (2.9 at 4)
   diffusion:   # calibration_diffusion.json: the corn-yaw fine-tune (2026-12-18, evening), DDIM η = 1
-    position: 8.0   # 0.093 m at 4, 0.23 at 8: the rule's value; 15 of 24 probe switches into the button at
-                    # step 30 pressed it (docs/results/sweep/causeway_probe_diffusion_cornyaw.jsonl; bare 0).
+    position: 8.0   # 0.1005 m at 4, 0.24 at 8 (0.093 at 4 before corn's T* was re-made from the one-way demos).
+                    # The rule gives 4 by 0.5 mm; the 24 Causeway probe switches into the button at step 30
+                    # pressed it in 16 at 4 and 15 at 8 with twice the RELEASE steps at 4 (128 vs 62; bare 0):
+                    # docs/results/sweep/causeway_probe_diffusion_cornyaw{,_p4}.jsonl. Kept at 8.
                     # (The previous head: 0.102 at 4, where the rule
                     # gave 4, but its 24 Causeway probe switches into the button at step 30 pressed it in 3
                     # at 4 and in 8 at 8, bare 0: docs/results/sweep/causeway_probe_diffusion_p{4,8}.jsonl)
-    approach: 32.0  # 0.44 rad at 32 (0.25 at 16)
-    roll_max: 8.0   # 1.8 rad at 8 (0.18 at 4)
+    approach: 32.0  # 0.31 rad at 32 (0.19 at 16)
+    roll_max: 8.0   # 1.8 rad at 8 (0.19 at 4)
     gripper: 8.0    # 20 at 8 (3.0 at 4)
   pi05:        # real robot: LeRobot pi0.5, action expert layer 15 (paper Sec. V-A)
     position: 1.0

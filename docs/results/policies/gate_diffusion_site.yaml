@@ -16,7 +16,7 @@ per_layer:
     median_delta_h_rel: 0.12734006291624975
   model.decoder.blocks.1:
     median_write_alignment: 0.8456107185879775
-    median_write_response_m: 0.01768600195646286
+    median_write_response_m: 0.017646264284849167
     median_delta_h_rel: 0.1379971042590085
   model.decoder.blocks.2:
     median_write_alignment: 0.9000191428522086

@@ -24,40 +24,40 @@ corn:
   targets:
     closed:
       distance_m: 0.05
-      n_demonstrations: 30
+      n_demonstrations: 45
       n_short: 0
       offset_m:
-      - 0.009921539396193202
-      - 0.2720363197649516
-      - 0.03680418559246319
+      - 0.010717507572873836
+      - 0.2706690476721513
+      - 0.03543932504089096
       phase: closed
-      position_spread_m: 0.018171180754376223
+      position_spread_m: 0.020889579144370146
       reference: drawer
-      rotation_spread_rad: 1.2312880229523753
+      rotation_spread_rad: 0.21576947471135588
       rotation_xyzw:
-      - 0.9475648918591799
-      - 0.3195611963329047
-      - 0.0009555937777627357
-      - 0.0007101793543910158
+      - 0.7317520753271411
+      - 0.6815699819602817
+      - 0.0006152559150959235
+      - 0.0009388318499059746
       rule: contact-distance-karcher-v1
       task: corn
     open:
       distance_m: 0.12
-      n_demonstrations: 30
+      n_demonstrations: 45
       n_short: 0
       offset_m:
-      - -0.026986865418794144
-      - 0.013672701521033337
-      - 0.10132648302039383
+      - -0.025528435172179526
+      - 0.013041291219975644
+      - 0.10039163809621426
       phase: open
-      position_spread_m: 0.0025864190110809968
+      position_spread_m: 0.005639039063291409
       reference: corn
-      rotation_spread_rad: 1.231268953537144
+      rotation_spread_rad: 0.21559507432913902
       rotation_xyzw:
-      - -0.9475774153003007
-      - -0.3195261712381635
-      - 0.0002545289259988906
-      - 5.587223918820574e-05
+      - -0.731841632019477
+      - -0.6814746940246702
+      - 0.0002127796305444556
+      - 0.0001475529719614442
       rule: contact-distance-karcher-v1
       task: corn
   task: corn
@@ -78,7 +78,7 @@ plate:
       rotation_xyzw:
       - -0.9999460644818585
       - -0.010384028908524781
-      - -0.00019949566096240718
+      - -0.00019949566096240723
       - 1.6503063538376073e-05
       rule: contact-distance-karcher-v1
       task: plate
@@ -98,7 +98,7 @@ plate:
       - -0.9999624550084694
       - -0.008657476151125295
       - 0.00036761716139513807
-      - 3.92141582779034e-05
+      - 3.921415827790339e-05
       rule: contact-distance-karcher-v1
       task: plate
   task: plate
@@ -119,7 +119,7 @@ shelf:
       rotation_xyzw:
       - -0.9999460644818585
       - -0.010384028908524781
-      - -0.00019949566096240718
+      - -0.00019949566096240723
       - 1.6503063538376073e-05
       rule: contact-distance-karcher-v1
       task: shelf
@@ -139,7 +139,7 @@ shelf:
       - -0.9999624550084694
       - -0.008657476151125295
       - 0.00036761716139513807
-      - 3.92141582779034e-05
+      - 3.921415827790339e-05
       rule: contact-distance-karcher-v1
       task: shelf
   task: shelf
