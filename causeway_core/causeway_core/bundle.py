@@ -137,18 +137,17 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
     library = load_task_library()
     basin_config = load_basin_config()
     demos = load_demonstrations(dataset, library)
+    kept: dict = {}
     if tasks is not None:
-        unknown = [t for t in tasks if t not in library]
-        missing = [t for t in tasks if t in library and not any(d.task == t for d in demos)]
-        if unknown or missing:
-            problems = ([f"unknown tasks {unknown}"] if unknown else []) + \
-                ([f"no episodes of {missing} in {dataset}"] if missing else [])
+        demonstrated = {d.task for d in demos}
+        problems = [f"unknown task {t!r}" for t in tasks if t not in library] + \
+            [f"no episodes of {t!r} in {dataset}" for t in tasks if t in library and t not in demonstrated]
+        if problems:
             raise ValueError("tasks: " + "; ".join(problems))
-        kept = ReentryLibrary.load(path / "reentry", library, basin_config)  # raises if the bundle has none
+        kept = dict(ReentryLibrary.load(path / "reentry", library, basin_config).items())  # raises if none
         demos = [d for d in demos if d.task in tasks]
-    reentry = ReentryLibrary.from_demonstrations(demos, library, basin_config, load_schedule_config())
-    if tasks is not None:
-        reentry = ReentryLibrary({**{n: e for n, e in kept.items() if n not in tasks}, **dict(reentry.items())})
+    made = ReentryLibrary.from_demonstrations(demos, library, basin_config, load_schedule_config())
+    reentry = ReentryLibrary({**kept, **dict(made.items())})  # the re-made tasks replace the kept ones
     reentry.save(path / "reentry")
     meta_path = path / "causeway.yaml"
     meta = yaml.safe_load(meta_path.read_text()) if meta_path.is_file() else {}
