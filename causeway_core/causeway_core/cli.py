@@ -28,6 +28,8 @@ VERBS: tuple[Verb, ...] = (
          "sim_bridge (source scripts/env.sh)"),
     Verb("train", "causeway_core.policies.train:main", "train a small sim policy head",
          "torch + lerobot"),
+    Verb("average", "causeway_core.policies.average:main",
+         "average fine-tuned checkpoints' weights (a model soup)", "torch + safetensors"),
     Verb("bundle", "causeway_core.bundle:main", "add T*/S_B(g) + gains to a checkpoint (a policy bundle)",
          "the venv"),
     Verb("demo", "causeway_ros.demo:main", "one instruction switch in the headless sim, off vs on",

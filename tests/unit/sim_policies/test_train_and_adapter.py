@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 import torch
@@ -321,3 +322,46 @@ def test_without_task_drops_that_tasks_episodes_and_keeps_the_rest_aligned(tiny_
     assert isinstance(FrameTable.concat([cut, full]), FrameTable)
     with pytest.raises(ValueError, match="no episodes"):
         cut.without_task(task)
+
+
+def test_average_of_two_fine_tunes_is_their_mean_and_loads(tiny_checkpoints, tiny_dataset, tmp_path):
+    """causeway average (a model soup): two fine-tunes of one checkpoint average tensor by tensor,
+    the result loads and decodes like any checkpoint, keeps the first folder's other files and
+    records its parts; checkpoints of another head or other normalisation stats are refused and
+    nothing is written."""
+    from safetensors.torch import load_file, save_file
+
+    from causeway_core.policies.average import main as average
+    from causeway_core.policies.sim_vla.loading import load_sim_vla
+    from causeway_core.policies.train import main
+
+    init = tiny_checkpoints["diffusion"]
+    common = ["--head", "diffusion", "--dataset", str(tiny_dataset), "--config", "cpu-small", "--steps", "2",
+              "--lr", "1e-2", "--init-from", str(init), "--device", "cpu"]
+    assert main(common + ["--seed", "1", "--output", str(tmp_path / "a")]) == 0
+    assert main(common + ["--seed", "2", "--output", str(tmp_path / "b")]) == 0
+    (tmp_path / "a" / "causeway.yaml").write_text("gain_profile: diffusion\n")  # a bundle stays a bundle
+    assert average([str(tmp_path / "a"), str(tmp_path / "b"), "--output", str(tmp_path / "soup")]) == 0
+    wa, wb = load_sim_vla(tmp_path / "a").policy.state_dict(), load_sim_vla(tmp_path / "b").policy.state_dict()
+    soup = load_sim_vla(tmp_path / "soup").policy.state_dict()
+    differ = 0
+    for k in wa:
+        torch.testing.assert_close(soup[k], (wa[k] + wb[k]) / 2, rtol=0, atol=1e-7)
+        differ += not torch.equal(wa[k], wb[k])
+    assert differ > len(wa) // 2  # the two seeds moved the weights apart, so the check above can fail
+    assert (tmp_path / "soup" / "causeway.yaml").read_text() == "gain_profile: diffusion\n"
+    rec = json.loads((tmp_path / "soup" / "training.json").read_text())
+    assert [p["path"] for p in rec["averaged"]] == [str(tmp_path / "a"), str(tmp_path / "b")]
+    assert rec["averaged"][1]["training"]["seed"] == 2
+    with pytest.raises(SystemExit, match="config.json differs"):
+        average([str(tmp_path / "a"), str(tiny_checkpoints["flow"]), "--output", str(tmp_path / "bad")])
+    other = tmp_path / "other_stats"  # b, as if trained on a dataset with other action stats
+    shutil.copytree(tmp_path / "b", other)
+    for f in other.glob("policy_*processor*.safetensors"):
+        stats = load_file(str(f))
+        save_file({k: v * 1.5 if k == "action.mean" else v for k, v in stats.items()}, str(f))
+    with pytest.raises(SystemExit, match="different normalisation stats"):
+        average([str(tmp_path / "a"), str(other), "--output", str(tmp_path / "bad")])
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(SystemExit, match="exists"):
+        average([str(tmp_path / "a"), str(tmp_path / "b"), "--output", str(tmp_path / "soup")])
