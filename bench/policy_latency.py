@@ -65,7 +65,13 @@ def training_summary(bundle: Path) -> dict:
     meta_path = bundle / "training.json"
     if not meta_path.is_file():
         return {"note": f"{meta_path} missing"}
-    m = json.loads(meta_path.read_text())
+    return _summary(json.loads(meta_path.read_text()))
+
+
+def _summary(m: dict) -> dict:
+    """The training record's key figures; for a weight average (``causeway average``), each part's."""
+    if "averaged" in m:
+        return {"command": m["command"], "averaged": [_summary(p["training"] or {}) for p in m["averaged"]]}
     keys = ("device", "steps", "batch_size", "train_wall_s", "data_load_s", "parameters", "seed",
             "dataset_sha256", "final_loss_mean_last100", "command")
     return {k: m.get(k) for k in keys}

@@ -5,24 +5,24 @@ adapter_options:
   - 3
 criterion: max median cos(write-induced motion, u^p) at gated states
 n_gate_trials: 336
-n_gated_states: 73
+n_gated_states: 82
 gated: "probe step >= 30 and |\u0394a| <= 0.1 x its step-0 value"
-step0_median_delta_a_m: 0.008531472645699978
+step0_median_delta_a_m: 0.00861547002568841
 fallback: null
 per_layer:
   model.decoder.blocks.0:
-    median_write_alignment: 0.8818288262874014
-    median_write_response_m: 0.0209809597581625
-    median_delta_h_rel: 0.12734006291624975
+    median_write_alignment: 0.8913730246988292
+    median_write_response_m: 0.020831787027418613
+    median_delta_h_rel: 0.12617285901981778
   model.decoder.blocks.1:
-    median_write_alignment: 0.8456107185879775
-    median_write_response_m: 0.017646264284849167
-    median_delta_h_rel: 0.1379971042590085
+    median_write_alignment: 0.8575348170206487
+    median_write_response_m: 0.01753140240907669
+    median_delta_h_rel: 0.1354792590809229
   model.decoder.blocks.2:
-    median_write_alignment: 0.9000191428522086
-    median_write_response_m: 0.012184230610728264
-    median_delta_h_rel: 0.16949520712090282
+    median_write_alignment: 0.8967073957155326
+    median_write_response_m: 0.012298158835619688
+    median_delta_h_rel: 0.16292946840582956
   model.decoder.blocks.3:
-    median_write_alignment: 0.9401024181694654
-    median_write_response_m: 0.012279767543077469
-    median_delta_h_rel: 0.19729828710033487
+    median_write_alignment: 0.9372312462673076
+    median_write_response_m: 0.011182973627001047
+    median_delta_h_rel: 0.1910488525840307
