@@ -326,7 +326,7 @@ def test_without_task_drops_that_tasks_episodes_and_keeps_the_rest_aligned(tiny_
 
 def test_average_of_two_fine_tunes_is_their_mean_and_loads(tiny_checkpoints, tiny_dataset, tmp_path):
     """causeway average (a model soup): two fine-tunes of one checkpoint average tensor by tensor,
-    the result loads and decodes like any checkpoint, keeps the first folder's other files and
+    the result loads like any checkpoint, keeps the first folder's other files and
     records its parts; checkpoints of another head or other normalisation stats are refused and
     nothing is written."""
     from safetensors.torch import load_file, save_file
