@@ -11,9 +11,9 @@
 # take the smallest α whose median change of J^c reaches the target (position +0.10 m, approach
 # +0.30 rad, roll +0.30 rad, gripper +4.0 on the chunk sums; the largest α on the ladder when
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
-# 2026-12-17, then fine-tuned on the PRESS demos, diffusion also on one-way corn demos;
-# docs/results/policies/calibration_<head>.json), at the rule's value but for flow's position and
-# gripper and diffusion's position (below);
+# 2026-12-17, then fine-tuned on the PRESS demos, diffusion also on one-way corn demos and then
+# averaged with a GPU fine-tune; docs/results/policies/calibration_<head>.json), at the rule's value
+# but for flow's position and gripper (below);
 # `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
@@ -29,17 +29,15 @@ profiles:
     approach: 32.0  # 0.04 rad at 32: target not reached
     roll_max: 16.0  # 0.58 rad at 16 (0.28 at 8)
     gripper: 8.0    # 6.1 at 8 (2.9 at 4)
-  diffusion:   # calibration_diffusion.json: the corn-yaw fine-tune (2026-12-18, evening), DDIM η = 1
-    position: 8.0   # 0.1005 m at 4, 0.24 at 8 (0.093 at 4 before corn's T* was re-made from the one-way demos).
-                    # The rule gives 4 by 0.5 mm; the 24 Causeway probe switches into the button at step 30
-                    # pressed it in 16 at 4 and 15 at 8 with twice the RELEASE steps at 4 (128 vs 62; bare 0):
-                    # docs/results/sweep/causeway_probe_diffusion_cornyaw{,_p4}.jsonl. Kept at 8.
-                    # (The previous head: 0.102 at 4, where the rule
-                    # gave 4, but its 24 Causeway probe switches into the button at step 30 pressed it in 3
-                    # at 4 and in 8 at 8, bare 0: docs/results/sweep/causeway_probe_diffusion_p{4,8}.jsonl)
-    approach: 32.0  # 0.31 rad at 32 (0.19 at 16)
-    roll_max: 8.0   # 1.8 rad at 8 (0.19 at 4)
-    gripper: 8.0    # 20 at 8 (3.0 at 4)
+  diffusion:   # calibration_diffusion.json: stage 5, the average of the corn-yaw fine-tune and a GPU fine-tune (2026-12-19), DDIM η = 1
+    position: 8.0   # 0.099 m at 4, 0.24 at 8: the rule's value; 17 of 24 Causeway probe switches into the button at
+                    # step 30 pressed it (docs/results/sweep/causeway_probe_diffusion_soup.jsonl; bare 0).
+                    # (Stage 4: 0.1005 at 4, where the rule gave 4 by 0.5 mm; its probe pressed the button in 16
+                    # at 4 and 15 at 8, with twice the RELEASE steps at 4:
+                    # docs/results/sweep/causeway_probe_diffusion_cornyaw{,_p4}.jsonl. Kept at 8.)
+    approach: 32.0  # 0.31 rad at 32 (0.18 at 16)
+    roll_max: 8.0   # 1.6 rad at 8 (0.16 at 4)
+    gripper: 8.0    # 20 at 8 (2.5 at 4)
   pi05:        # real robot: LeRobot pi0.5, action expert layer 15 (paper Sec. V-A)
     position: 1.0
     approach: 0.5
