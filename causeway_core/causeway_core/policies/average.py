@@ -33,9 +33,8 @@ def _sha256(path: Path) -> str:
 
 def _check_compatible(first: Path, other: Path) -> None:
     """Refuse checkpoints of different architectures or normalisation stats (names the file)."""
-    ca = json.loads((first / "config.json").read_text())
-    cb = json.loads((other / "config.json").read_text())
-    ca.pop("n_action_steps", None), cb.pop("n_action_steps", None)
+    ca, cb = ({k: v for k, v in json.loads((c / "config.json").read_text()).items() if k != "n_action_steps"}
+              for c in (first, other))
     if ca != cb:
         keys = sorted(k for k in set(ca) | set(cb) if ca.get(k) != cb.get(k))
         raise ValueError(f"{other}/config.json differs from {first}/config.json in {keys}")
