@@ -29,15 +29,16 @@ profiles:
     approach: 32.0  # 0.04 rad at 32: target not reached
     roll_max: 16.0  # 0.58 rad at 16 (0.28 at 8)
     gripper: 8.0    # 6.1 at 8 (2.9 at 4)
-  diffusion:   # calibration_diffusion.json: stage 5, the average of the corn-yaw fine-tune and a GPU fine-tune (2026-12-19), DDIM η = 1
-    position: 8.0   # 0.099 m at 4, 0.24 at 8: the rule's value; 17 of 24 Causeway probe switches into the button at
-                    # step 30 pressed it (docs/results/sweep/causeway_probe_diffusion_soup.jsonl; bare 0).
-                    # (Stage 4: 0.1005 at 4, where the rule gave 4 by 0.5 mm; its probe pressed the button in 16
+  diffusion:   # calibration_diffusion.json: stage 6, stage 5 averaged with a fine-tune on expert takeovers (2026-12-20), DDIM η = 1
+    position: 8.0   # 0.114 m at 4, 0.27 at 8: the rule gives 4 (target 0.1), as it did for stage 4; kept at 8, as then.
+                    # At 8, 14 of 24 Causeway probe switches into the button at step 30 pressed it
+                    # (docs/results/sweep/causeway_probe_diffusion_takeover_soup.jsonl; bare 0; stage 5 at 8: 17,
+                    # causeway_probe_diffusion_soup.jsonl). (Stage 4: 0.1005 at 4; its probe pressed the button in 16
                     # at 4 and 15 at 8, with twice the RELEASE steps at 4:
-                    # docs/results/sweep/causeway_probe_diffusion_cornyaw{,_p4}.jsonl. Kept at 8.)
-    approach: 32.0  # 0.31 rad at 32 (0.18 at 16)
+                    # docs/results/sweep/causeway_probe_diffusion_cornyaw{,_p4}.jsonl.)
+    approach: 32.0  # 0.30 rad at 32 (0.17 at 16)
     roll_max: 8.0   # 1.6 rad at 8 (0.16 at 4)
-    gripper: 8.0    # 20 at 8 (2.5 at 4)
+    gripper: 8.0    # 21 at 8 (3.5 at 4)
   pi05:        # real robot: LeRobot pi0.5, action expert layer 15 (paper Sec. V-A)
     position: 1.0
     approach: 0.5
