@@ -11,9 +11,10 @@
 # take the smallest α whose median change of J^c reaches the target (position +0.10 m, approach
 # +0.30 rad, roll +0.30 rad, gripper +4.0 on the chunk sums; the largest α on the ladder when
 # none reaches it). The three sim heads are calibrated on the committed checkpoints (trained
-# 2026-12-17, then fine-tuned on the PRESS demos, diffusion also on one-way corn demos and then
-# averaged with a GPU fine-tune; docs/results/policies/calibration_<head>.json), at the rule's value
-# but for flow's position and gripper (below);
+# 2026-12-17, then fine-tuned on the PRESS demos, diffusion also on one-way corn demos, then
+# averaged with a GPU fine-tune and with a fine-tune on expert takeovers;
+# docs/results/policies/calibration_<head>.json), at the rule's value but for flow's position and
+# gripper and diffusion's position (below);
 # `pi05` is a PLACEHOLDER and must be calibrated the same way on the user's checkpoint before use.
 profiles:
   flow:        # calibration_flow.json (the PRESS fine-tune)
