@@ -56,6 +56,7 @@ class StackSpec:
     device: str = "cpu"
     record: bool = True
     instruction: str = ""
+    real_time_factor: float = 1.0  # sim seconds per wall second (sim only; see sim_node)
     extra_policy_params: dict = field(default_factory=dict)
 
     def nodes(self, env: dict[str, str] | None = None) -> list[NodeProcess]:
@@ -64,7 +65,8 @@ class StackSpec:
         out: list[NodeProcess] = []
         if self.sim:
             out.append(node("sim_bridge", "sim_node",
-                            {"task": self.task, "init_index": self.init_index, "seed": self.seed}, logs, env))
+                            {"task": self.task, "init_index": self.init_index, "seed": self.seed,
+                             "real_time_factor": self.real_time_factor}, logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
             "initial_instruction": self.instruction, "use_sim_time": self.sim, **self.extra_policy_params,

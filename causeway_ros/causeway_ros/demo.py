@@ -37,6 +37,7 @@ class DemoConfig:
     second_instruction: str
     timeout_s: float
     methods: list[str]
+    real_time_factor: float = 1.0
 
     @classmethod
     def load(cls, path: Path) -> "DemoConfig":
@@ -108,7 +109,8 @@ class _Watcher:
 def run_one(cfg: DemoConfig, method: str, policy: Path, log) -> DemoOutcome:
     run_dir = new_run_dir(f"demo-{method}")
     spec = StackSpec(policy=policy, run_dir=run_dir, sim=True, method=method, task=cfg.scene_task,
-                     init_index=cfg.init_index, seed=cfg.seed, instruction=cfg.first_instruction)
+                     init_index=cfg.init_index, seed=cfg.seed, instruction=cfg.first_instruction,
+                     real_time_factor=cfg.real_time_factor)
     nodes = [n.start() for n in spec.nodes()]
     watcher = _Watcher()
     outcome = DemoOutcome(method, False, None, None, None, run_dir=run_dir)

@@ -15,3 +15,4 @@ switch_step: 30                    # policy steps (10 Hz) after the first instru
 second_instruction: press the button
 timeout_s: 45.0                    # sim seconds after the switch
 methods: [bare, causeway]
+real_time_factor: 1.0              # sim seconds per wall second (the policy decodes in wall time)

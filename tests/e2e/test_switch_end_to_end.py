@@ -5,6 +5,7 @@ bag is read back by an independent reader (rosbags)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,11 @@ def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
 
     assert (BUNDLE / "config.json").is_file(), f"trained bundle missing at {BUNDLE}"
     monkeypatch.setenv("CAUSEWAY_RUNS", str(tmp_path / "runs"))
-    cfg = DemoConfig.load(config_file("demo.yaml"))
+    # Half real time: the policy node decodes on this machine's CPU while the sim is paced to the
+    # wall clock, so a loaded 2-core runner (another process on each core) leaves the written
+    # chunks late and the run no longer re-enters (reproduced 2026-12-20); at 0.5 the decode has
+    # the time it has at 1.0 on an idle runner. The switch itself is the demo's.
+    cfg = dataclasses.replace(DemoConfig.load(config_file("demo.yaml")), real_time_factor=0.5)
     out = run_one(cfg, "causeway", BUNDLE, print)
     assert not out.note, out.note
     phases = [p for _, p in out.phases]
