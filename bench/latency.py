@@ -143,11 +143,14 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
     """Both sides captured as one CUDA graph each (causeway_core.write.cuda_graph): bare = prefix +
     K-step decode; Causeway = prefix + graph-kept decode + batched VJPs + δ_t + final decode. Per
     chunk, outside the graph on both sides: fresh noise, replay, and the output checks (bare:
-    finite chunk; Causeway: check_written reads the gradient norms on the host)."""
+    finite chunk; Causeway: check_written reads the gradient norms on the host). Two more graphs
+    time the prefix alone (P) and the written step with its backward removed (prefix + a δ = 0
+    decode + a decode with a fixed unit δ, P + 2E): the floor of any step that follows Eq. 7."""
     from causeway_core.policies.base import check_finite_chunk
     from causeway_core.write.cuda_graph import CapturedChunk
     from causeway_core.write.engine import check_written
     from causeway_core.write.objectives import objective_weights
+    from causeway_core.write.site import DeltaInjection
 
     model = adapter.model
     batch = adapter.build_batch(obs, None)
@@ -167,8 +170,18 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
         masks, cache = adapter.context_from_batch(b, noise).prefix
         return [masks] + [t for layer in cache.layers for t in (layer.keys, layer.values)]
 
+    def two_decodes_fn(noise, delta, **b):  # the written step with its backward removed: P + 2E
+        ctx = adapter.context_from_batch(b, noise)
+        with torch.no_grad():
+            first = adapter.decode_from(ctx)
+            with DeltaInjection(engine.modules, adapter.write_site, delta):
+                return first, adapter.unnormalize(adapter.decode_from(ctx).float())
+
+    delta = torch.nn.functional.normalize(torch.randn(engine.hidden_dim, generator=torch.Generator().manual_seed(0)),
+                                          dim=0).to(device)
+
     out = {}
-    for side in ("prefix", "bare", "causeway"):
+    for side in ("prefix", "bare", "two_decodes", "causeway"):
         torch.cuda.empty_cache()
         torch.cuda.reset_peak_memory_stats(device)
         t0 = time.perf_counter()
@@ -177,6 +190,11 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
             step = lambda: graph.replay(noise=model.sample_noise(shape, device))  # noqa: E731
             eager = prefix_fn(**inputs)[-1]
             replayed = graph.replay(noise=inputs["noise"])[-1].clone()
+        elif side == "two_decodes":
+            graph = CapturedChunk(two_decodes_fn, {**inputs, "delta": delta})
+            step = lambda: check_finite_chunk(graph.replay(noise=model.sample_noise(shape, device))[1])  # noqa: E731
+            eager = two_decodes_fn(**inputs, delta=delta)[1]
+            replayed = graph.replay(noise=inputs["noise"])[1].clone()
         elif side == "bare":
             graph = CapturedChunk(bare_fn, inputs)
             step = lambda: check_finite_chunk(graph.replay(noise=model.sample_noise(shape, device)))  # noqa: E731
@@ -262,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
             bare_times, bare_peak = sides["bare"]["times"], sides["bare"]["peak"]
             cw_times, cw_peak = sides["causeway"]["times"], sides["causeway"]["peak"]
             extra = {"prefix_ms_median": round(med(sides["prefix"]["times"]), 2),
+                     "two_decodes_ms_median": round(med(sides["two_decodes"]["times"]), 2),
+                     "two_decodes_ratio": round(med(sides["two_decodes"]["times"]) / med(bare_times), 3),
                      "capture_s": {k: round(v["capture_s"], 1) for k, v in sides.items()},
                      "replay_vs_eager_max_abs": {k: v["replay_vs_eager_max_abs"] for k, v in sides.items()}}
         result[mode] = {
