@@ -150,7 +150,6 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
     from causeway_core.write.cuda_graph import CapturedChunk
     from causeway_core.write.engine import check_written
     from causeway_core.write.objectives import objective_weights
-    from causeway_core.write.site import DeltaInjection
 
     model = adapter.model
     batch = adapter.build_batch(obs, None)
@@ -174,8 +173,7 @@ def graphed_sides(adapter, engine, obs, device, chunks: int, warmup: int):
         ctx = adapter.context_from_batch(b, noise)
         with torch.no_grad():
             first = adapter.decode_from(ctx)
-            with DeltaInjection(engine.modules, adapter.write_site, delta):
-                return first, adapter.unnormalize(adapter.decode_from(ctx).float())
+        return first, engine.shifted_chunk(ctx, delta)
 
     delta = torch.nn.functional.normalize(torch.randn(engine.hidden_dim, generator=torch.Generator().manual_seed(0)),
                                           dim=0).to(device)

@@ -118,8 +118,7 @@ class WriteEngine:
         norms = grads.norm(dim=1)
         units = grads / norms[:, None]
         delta = gains.to(units.dtype) @ units
-        with torch.no_grad(), DeltaInjection(self.modules, self.policy.write_site, delta):
-            chunk = self.policy.unnormalize(self.policy.decode_from(ctx).float())
+        chunk = self.shifted_chunk(ctx, delta)
         return {"chunk": chunk, "bare_chunk": bare, "delta": delta, "unit_gradients": units,
                 "gradient_norms": norms, "objectives": objectives, "layer_calls": calls}
 
@@ -156,12 +155,17 @@ class WriteEngine:
             timings_s={"prefix": t1 - t0, "gradients": t2 - t1, "final_decode": t3 - t2},
         )
 
+    def shifted_chunk(self, ctx: Any, delta: torch.Tensor) -> torch.Tensor:
+        """The unnormalised chunk decoded from the shifted representation (Eq. 6 with ``delta``), no
+        grad, no host synchronisation (capturable in a CUDA graph); unchecked."""
+        with torch.no_grad(), DeltaInjection(self.modules, self.policy.write_site, delta):
+            return self.policy.unnormalize(self.policy.decode_from(ctx).float())
+
     def decode_with_delta(self, ctx: Any, delta: torch.Tensor) -> torch.Tensor:
         """Final chunk from the shifted representation (Eq. 6 with δ_t), unnormalised, checked."""
         if not torch.isfinite(delta).all():
             raise FloatingPointError("composed δ_t contains NaN/inf")
-        with torch.no_grad(), DeltaInjection(self.modules, self.policy.write_site, delta):
-            chunk = self.policy.unnormalize(self.policy.decode_from(ctx).float())
+        chunk = self.shifted_chunk(ctx, delta)
         check_finite_chunk(chunk, "decoded chunk (with δ_t)")
         return chunk
 
