@@ -3,7 +3,9 @@
 - ``causeway bag repair BAG``: rebuild truncated ``.mcap`` files of a bag directory (or one file)
   and ``metadata.yaml``; prints what was recovered per file. ``causeway bag info BAG``: topics,
   counts, time range and the run's provenance records.
-- ``causeway replay BAG [--rate R] [--topics T ...] [--loop] [--clock HZ]``: republish over DDS.
+- ``causeway replay BAG [--rate R] [--topics T ...] [--live] [--loop] [--clock HZ]``: republish over
+  DDS: the sensor topics only, unless named; named command, joint-state and instruction topics go
+  to ``/replay/…`` unless ``--live`` (then refused while a driver/controller subscribes).
 - ``causeway replay BAG --policy CKPT [--json] [--tolerance RAD]``: re-decode the recorded
   observations offline through the policy node's controller and report the divergence from the
   recorded commands (:mod:`.bag.redecode`); exit 1 when it exceeds the tolerance, 2 on bad input.
@@ -97,7 +99,13 @@ def main_replay(argv: list[str] | None = None) -> int:
     offline.add_argument("--gain-profile", default=None, help="override the recorded gain profile")
     offline.add_argument("--noise-seed", type=int, default=None, help="override the recorded noise_seed")
     parser.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
-    parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    parser.add_argument("--topics", nargs="+", default=None,
+                        help="these topics (default: the sensor topics: cameras, camera_info, /causeway/objects); "
+                             "command, /joint_states and /causeway/instruction topics only when named here, and "
+                             "then under /replay/... unless --live")
+    parser.add_argument("--live", action="store_true",
+                        help="publish named command, /joint_states and /causeway/instruction topics on their own "
+                             "names; a command topic is refused while a driver or controller subscribes to it")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument("--clock", type=float, default=0.0, metavar="HZ",
                         help="publish /clock from the bag time at HZ (for use_sim_time)")
@@ -116,7 +124,7 @@ def main_replay(argv: list[str] | None = None) -> int:
     try:
         config = ReplayConfig(rate=args.rate, topics=tuple(args.topics) if args.topics else None,
                               loop=args.loop, clock_hz=args.clock, discovery_wait_s=args.discovery_wait,
-                              wait_for_subscribers_s=args.wait_for_subscribers)
+                              wait_for_subscribers_s=args.wait_for_subscribers, live=args.live)
     except ValueError as exc:
         parser.error(str(exc))
     stop = {"flag": False}
@@ -138,7 +146,7 @@ def main_replay(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
     print(f"replayed {sum(report.published.values())} messages in {report.wall_s:.2f} s "
           f"({report.passes} pass(es), rate {args.rate}): " +
-          ", ".join(f"{t}={n}" for t, n in sorted(report.published.items())) +
+          ", ".join(f"{report.outputs.get(t, t)}={n}" for t, n in sorted(report.published.items())) +
           (f"; /clock ticks={report.clock_ticks}" if args.clock else ""))
     return 0
 

@@ -61,7 +61,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("control_rate_hz", 10.0, "rate of streamed commands (one policy action per tick)"),
     ("n_action_steps", 0, "actions executed from a chunk before the next one is decoded (0 = the bundle's, "
                           "config.json n_action_steps)"),
-    ("stale_joint_states_ms", 250.0, "hold when /joint_states is older than this"),
+    ("stale_joint_states_ms", 250.0, "hold when /joint_states arrived, or was stamped (header.stamp, node clock), "
+                                     "longer ago than this"),
     ("stale_images_ms", 500.0, "hold when any camera image is older than this"),
     ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
     ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
@@ -120,7 +121,7 @@ class PolicyNode(Node):
         )
 
         self._lock = threading.Lock()
-        self._joint: tuple[np.ndarray, float, float] | None = None  # q, closure, receive time
+        self._joint: tuple[np.ndarray, float, float, float] | None = None  # q, closure, receive time, header stamp
         self._images: dict[str, tuple[np.ndarray, float]] = {}
         self._objects: dict[str, np.ndarray] = {}
         self._cursor: _ChunkCursor | None = None
@@ -190,7 +191,7 @@ class PolicyNode(Node):
             self.rejections.record("non_finite", f"bad /joint_states: {exc}")
             return
         with self._lock:
-            self._joint = (q, closure, self._now())
+            self._joint = (q, closure, self._now(), conv.stamp_seconds(msg.header.stamp))
 
     def _on_image(self, camera: str, msg: Image) -> None:
         try:
@@ -264,6 +265,13 @@ class PolicyNode(Node):
         if joint is None or now - joint[2] > self.stale_joint_s:
             self._hold("stale_joint_states", "no /joint_states" if joint is None else
                        f"/joint_states {1000 * (now - joint[2]):.0f} ms old")
+            return None
+        # The measurement's own time, on the node's clock (sim time under use_sim_time): a sample
+        # stamped longer ago than the watchdog (a replayed bag, a lagging driver) or ahead of it by
+        # as much (a publisher on another clock) is stale however recently it arrived.
+        if abs(now - joint[3]) > self.stale_joint_s:
+            self._hold("stale_joint_states", f"/joint_states stamped {1000 * abs(now - joint[3]):.0f} ms "
+                       f"{'in the past' if now >= joint[3] else 'in the future'} of the node's clock")
             return None
         for cam in self.cameras:
             if cam not in images or now - images[cam][1] > self.stale_image_s:
@@ -420,7 +428,7 @@ class PolicyNode(Node):
             msg.decode_latency = float(plan.latency_s)
         if joint is not None and task is not None:
             try:
-                obs = RobotObservation(joint[0], joint[1], {}, objects, joint[2])
+                obs = RobotObservation(joint[0], joint[1], {}, objects, joint[2])  # receive time, as _snapshot
                 msg.in_entry_basin, failing = ctl.in_entry_basin(obs)
                 msg.basin_violations = list(failing)
             except (KeyError, ValueError):

@@ -99,6 +99,17 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         t = time.monotonic()
         assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
 
+        # Joint states that arrive on time but were measured 2 s ago (a replayed bag): the same.
+        robot.joint_stamp_offset_s = -2.0
+        t_off = time.monotonic()
+        robot.spin_for(1.5)
+        assert robot.last_status().mode == "hold"
+        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
+        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        robot.joint_stamp_offset_s = 0.0
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+
         # A camera stops: the same.
         robot.publish["wrist"] = False
         t_off = time.monotonic()

@@ -53,9 +53,9 @@ def _isolated_env(tmp: Path) -> dict[str, str]:
                 RCUTILS_LOGGING_BUFFERED_STREAM="0")
 
 
-def _start_node(bundle: Path, env: dict, log: Path) -> subprocess.Popen:
+def _start_node(bundle: Path, env: dict, log: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([str(POLICY_NODE), "--ros-args", "--params-file", str(PARAMS), "-p", f"policy:={bundle}",
-                             "-p", "device:=cpu"], env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+                             "-p", "device:=cpu", *extra], env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 20) -> None:
@@ -459,13 +459,16 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
                 if (msg := deserialize_message(m.data, JointTrajectory)).points]
     most_skipped = max(deserialize_message(m.data, Status).skipped_actions
                        for m in iter_messages(files, ["/causeway/status"]))
-    node = _start_node(bundle, env, tmp_path / "fresh_node.log")
+    # On the bag's clock (replay --clock): the recorded joint states are stamped when they were
+    # measured, and a node on the wall clock rightly holds on them as stale (issue 27).
+    node = _start_node(bundle, env, tmp_path / "fresh_node.log", "-p", "use_sim_time:=true")
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
         monkeypatch.setenv(key, env[key])
     probe = _Probe()
     try:
         replay = subprocess.Popen([sys.executable, "-m", "causeway_ros.bag_cli", "replay", str(bag), "--topics", *INPUTS,
-                                   "--wait-for-subscribers", "120", "--discovery-wait", "1.0"],
+                                   "--live", "--clock", "100", "--wait-for-subscribers", "120",
+                                   "--discovery-wait", "1.0"],
                                   env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         probe.spin_while(replay, timeout=240)
         out = replay.communicate(timeout=30)[0]

@@ -32,6 +32,7 @@ class FakeRobot:
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.q = np.array(q, dtype=float)
         self.publish = {"joints": True, "front": True, "wrist": True}
+        self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
         self.arm_cmds: list[tuple[float, object]] = []
         self.statuses: list = []
         self.joint_pub = self.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
@@ -57,6 +58,10 @@ class FakeRobot:
         if self.publish["joints"]:
             js = JointState(name=["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint"])
             js.header.stamp = stamp
+            if self.joint_stamp_offset_s:
+                from rclpy.duration import Duration
+
+                js.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.joint_stamp_offset_s)).to_msg()
             js.position = [float(x) for x in self.q] + [0.0]
             self.joint_pub.publish(js)
         self._k += 1

@@ -1,5 +1,19 @@
 """``causeway replay BAG``: republish a bag's topics over DDS with their original timing (issue 8).
 
+Replay never moves a live arm by default (issue 27, DESIGN.md §4). Topics fall in roles
+(:func:`topic_role`):
+
+* ``sensor`` — cameras, ``camera_info``, ``/causeway/objects``: the only topics republished when
+  ``--topics`` is not given;
+* ``command`` (the arm and gripper JointTrajectory topics), ``state`` (``/joint_states``) and
+  ``instruction`` (``/causeway/instruction``) — *guarded*: republished only when named in
+  ``--topics``, and then under ``/replay/…`` (``/replay/joint_states``) unless ``live`` is set;
+  with ``live``, a command topic is refused while anything subscribes to it (a driver, a
+  controller): checked after discovery, before the first message, and again before each command
+  message (:class:`ReplayRefused`, nothing more is published);
+* ``clock`` (the recorded ``/clock``) and ``other`` (``/causeway/status``, ...) — only when named,
+  under their own names.
+
 Message i is published at wall time ``t_start + (log_time_i - log_time_0) / rate`` (the recorded
 reception times, scaled by ``--rate``), as the CDR bytes that were recorded, on a publisher whose
 QoS follows the recorded offered QoS (reliable if any recorded publisher was reliable, transient
@@ -12,7 +26,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,10 +36,47 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .reader import BagTopic, bag_topics, iter_messages, resolve_files
 
+REPLAY_PREFIX = "/replay"
+SENSOR_TYPES = frozenset({"sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", "sensor_msgs/msg/CameraInfo",
+                          "causeway_msgs/msg/ObjectPoses"})
+COMMAND_TOPICS = frozenset({"/xarm6_traj_controller/joint_trajectory", "/xarm_gripper_traj_controller/joint_trajectory"})
+COMMAND_TYPES = frozenset({"trajectory_msgs/msg/JointTrajectory", "trajectory_msgs/msg/JointTrajectoryPoint"})
+STATE_TOPICS = frozenset({"/joint_states"})
+STATE_TYPES = frozenset({"sensor_msgs/msg/JointState"})
+INSTRUCTION_TOPICS = frozenset({"/causeway/instruction"})
+GUARDED_ROLES = frozenset({"command", "state", "instruction"})
+
+
+class ReplayRefused(ValueError):
+    """Publishing would command a live arm (a command topic has a subscriber under --live)."""
+
+
+def topic_role(name: str, type_name: str) -> str:
+    """``command``, ``state``, ``instruction``, ``sensor``, ``clock`` or ``other`` (module docstring).
+
+    By name and by type, so a remapped command topic (any JointTrajectory) is still a command."""
+    if name in COMMAND_TOPICS or type_name in COMMAND_TYPES:
+        return "command"
+    if name in STATE_TOPICS or type_name in STATE_TYPES:
+        return "state"
+    if name in INSTRUCTION_TOPICS:
+        return "instruction"
+    if name == "/clock":
+        return "clock"
+    if type_name in SENSOR_TYPES:
+        return "sensor"
+    return "other"
+
+
+def output_topic(name: str, role: str, live: bool) -> str:
+    """Where a selected topic is republished: guarded roles under ``/replay/…`` unless ``live``."""
+    return name if live or role not in GUARDED_ROLES else REPLAY_PREFIX + name
+
 
 @dataclass(frozen=True)
 class ReplayConfig:
-    """``rate`` > 0 scales time (2 = twice as fast); ``clock_hz`` 0 = no generated /clock."""
+    """``rate`` > 0 scales time (2 = twice as fast); ``clock_hz`` 0 = no generated /clock;
+    ``topics`` None = the bag's sensor topics (module docstring)."""
 
     rate: float = 1.0
     topics: tuple[str, ...] | None = None
@@ -34,6 +85,7 @@ class ReplayConfig:
     discovery_wait_s: float = 1.0   # before the first message, let subscribers match
     max_loops: int | None = None    # with loop: stop after this many passes (None = until interrupted)
     wait_for_subscribers_s: float = 0.0  # > 0: first wait (up to this long) until every topic has a subscriber
+    live: bool = False              # named command/state/instruction topics on their own names (else /replay/...)
 
     def __post_init__(self) -> None:
         if not self.rate > 0:
@@ -48,6 +100,7 @@ class ReplayReport:
     clock_ticks: int = 0
     passes: int = 0
     wall_s: float = 0.0
+    outputs: dict[str, str] = field(default_factory=dict)  # bag topic -> topic it was published on
 
 
 def replay_qos(topic: BagTopic) -> QoSProfile:
@@ -76,19 +129,13 @@ def replay(
     """Republish ``bag`` (see module docstring). Needs ``rclpy.init`` done on ``context``."""
     files = resolve_files(bag)
     topics = bag_topics(files)
-    if config.topics:
-        missing = [t for t in config.topics if t not in topics]
-        if missing:
-            raise ValueError(f"topics {missing} are not in {bag}; it has {sorted(topics)}")
-        selected: Sequence[str] = list(config.topics)
-    else:
-        selected = list(topics)
-    if config.clock_hz > 0:
-        selected = [t for t in selected if t != "/clock"]
+    selected = select_topics(topics, config, bag)
+    roles = {t: topic_role(t, topics[t].type) for t in selected}
+    commands = [t for t in selected if roles[t] == "command" and config.live]
     node = rclpy.create_node("causeway_replay", context=context)
-    report = ReplayReport()
+    report = ReplayReport(outputs={t: output_topic(t, roles[t], config.live) for t in selected})
     try:
-        publishers = {t: node.create_publisher(_msg_class(topics[t].type), t, replay_qos(topics[t]))
+        publishers = {t: node.create_publisher(_msg_class(topics[t].type), report.outputs[t], replay_qos(topics[t]))
                       for t in selected}
         clock_pub = None
         if config.clock_hz > 0:
@@ -107,9 +154,11 @@ def replay(
                     node.get_logger().warn(f"no subscriber on {lonely} after {config.wait_for_subscribers_s} s; "
                                            "replaying anyway")
         time.sleep(config.discovery_wait_s)
+        guard = _CommandGuard(node, {t: publishers[t] for t in commands})
+        guard.check()  # after discovery, before the first message
         wall0 = time.monotonic()
         while not should_stop():
-            _one_pass(files, selected, publishers, clock_pub, config, report, should_stop)
+            _one_pass(files, selected, publishers, clock_pub, config, report, should_stop, guard)
             report.passes += 1
             if not config.loop or (config.max_loops is not None and report.passes >= config.max_loops):
                 break
@@ -126,8 +175,45 @@ def replay(
     return report
 
 
+def select_topics(topics: dict[str, BagTopic], config: ReplayConfig, bag) -> list[str]:
+    """The bag topics to republish: the named ones, else the sensor topics; the recorded /clock
+    only when named and no /clock is generated."""
+    if config.topics:
+        missing = [t for t in config.topics if t not in topics]
+        if missing:
+            raise ValueError(f"topics {missing} are not in {bag}; it has {sorted(topics)}")
+        selected = list(dict.fromkeys(config.topics))
+    else:
+        selected = [t for t, info in topics.items() if topic_role(t, info.type) == "sensor"]
+    if config.clock_hz > 0:
+        selected = [t for t in selected if t != "/clock"]
+    if not selected and config.clock_hz <= 0:
+        raise ValueError(f"{bag} has no sensor topics (cameras, camera_info, /causeway/objects) to replay; "
+                         f"name topics with --topics (it has {sorted(topics)})")
+    return selected
+
+
+class _CommandGuard:
+    """Refuses (raises :class:`ReplayRefused`) while a live command topic has a subscriber."""
+
+    def __init__(self, node, publishers: dict) -> None:
+        self.node, self.publishers = node, publishers
+
+    def check(self, topic: str | None = None) -> None:
+        for name in ([topic] if topic is not None else list(self.publishers)):
+            pub = self.publishers.get(name)
+            # The graph's count and the DDS writer's own matched count (the one that decides delivery).
+            if pub is not None and max(self.node.count_subscribers(name), pub.get_subscription_count()) > 0:
+                who = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                              for i in self.node.get_subscriptions_info_by_topic(name)})
+                raise ReplayRefused(
+                    f"refusing to replay {name} with --live: {', '.join(who) or 'something'} subscribes to it "
+                    f"(a driver or controller would move the arm); stop it, or replay without --live "
+                    f"(commands go to {REPLAY_PREFIX}{name})")
+
+
 def _one_pass(files, selected, publishers, clock_pub, config: ReplayConfig, report: ReplayReport,
-              should_stop: Callable[[], bool]) -> None:
+              should_stop: Callable[[], bool], guard: _CommandGuard) -> None:
     from builtin_interfaces.msg import Time
 
     start_wall: float | None = None
@@ -163,5 +249,6 @@ def _one_pass(files, selected, publishers, clock_pub, config: ReplayConfig, repo
             if wake <= now:
                 break
             time.sleep(min(wake - now, 0.05))
+        guard.check(msg.topic)
         publishers[msg.topic].publish(msg.data)
         report.published[msg.topic] += 1
