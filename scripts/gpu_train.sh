@@ -21,7 +21,7 @@
 # What produced the committed diffusion checkpoint and the bases of parallel and flow (2026-12-17;
 # those two were then fine-tuned on the CPU, see their TRAINING.md): three datasets of 120
 # episodes each, the grasp-aim + DART demos of seeds 10 and 20 and nominal demos of seed 30
-# (docs/results/README.md), collected before the expert's PRESS phase (33a3ceb); the same
+# (docs/results/log/2026-12-history.md), collected before the expert's PRESS phase (33a3ceb); the same
 # commands now give the PRESS demos,
 #   causeway collect --out data/sim_demos_s$S --seed $S --grasp-aim-range=-0.016,0.002 --action-noise 0.002   # S = 10, 20
 #   causeway collect --out data/sim_demos_s30 --seed 30

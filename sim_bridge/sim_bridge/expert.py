@@ -21,9 +21,11 @@ another task holding the wrong object):
   DEPART   up, then DONE (hold still)
 Button: ABOVE (gripper closing on the way) -> DESCEND -> PRESS -> DEPART. The demos lift only
 after the cap is pushed on past the latch: a policy that lifted as soon as the latch was reached
-took the decision one step early in 6-8 of 24 trials (4.5 of 6 mm travel; docs/results/README.md).
+took the decision one step early in 6-8 of 24 trials (4.5 of 6 mm travel;
+docs/results/log/2026-12-history.md).
 Timing (10 Hz): the grasp closes around policy steps 45-60 from the home pose and tasks finish
-within ~150 steps (measured in bench/expert_success.py).
+within ~150 steps (tests/unit/sim/test_expert.py checks success within 160 steps for every task from
+two initial states, and the grasp at steps 40-70; `causeway collect` counts the episodes it fails).
 """
 
 from __future__ import annotations

@@ -69,7 +69,7 @@ class SimVLAConfig(PreTrainedConfig):
     num_ddim_steps: int = 10  # K for "diffusion"
     # DDIM's η for "diffusion": 0 deterministic, 1 ancestral (fresh noise at every step, DDPM's
     # posterior variance). 1 pressed, placed and stowed more often from scratch than 0 with the
-    # committed head (docs/results/README.md, 2026-12-18).
+    # committed head (docs/results/log/2026-12-history.md, 2026-12-18).
     ddim_eta: float = 1.0
 
     # training presets
