@@ -1,11 +1,8 @@
-# `make demo` / `causeway demo`: one instruction switch in the headless sim, Causeway off then on.
-# The scenario is the one where the write re-enters earliest with the committed flow head
-# (fine-tuned on the PRESS demos 2026-12-17) in the evaluation harness: shelf -> button at step 30,
-# initial state 7 handed off at step 109 of 24 Causeway probe switches into the button at step 30
-# (12 handed off, 6 pressed; bare 0 of 24; docs/results/sweep/causeway_probe_press.jsonl); it
-# did not press after the handoff (nor in 3 more draws, 2 of which handed off). Under ROS on this
-# 2-core VM it re-entered in 8 of 8 runs (13.9-29 s after the switch). A showcase of one switch
-# and its re-entry, not a rate (docs/results/README.md: rates, and ROS against the harness).
+# `make demo` / `causeway demo`: one instruction switch in the headless sim, run bare and then with
+# Causeway. The scenario is the committed flow head on the shelf scene, initial state 7, switched to
+# the button at step 30: a switch on which the write re-enters the button's handoff neighbourhood
+# (the end-to-end test requires it). A showcase of one switch, not a rate (rates:
+# docs/results/README.md).
 policy: checkpoints/sim/flow       # policy bundle (relative to the repo root)
 scene_task: shelf                  # scene layout / initial state family
 init_index: 7
