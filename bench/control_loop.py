@@ -1,4 +1,4 @@
-"""Control-loop figures of the policy node in the headless sim (issue 7).
+"""Control-loop figures of the policy node in the headless sim (DESIGN.md §5: one control step).
 
 Starts sim_node + policy_node (the installed executables, as ``causeway bringup --sim``),
 runs the demo's first instruction (the hand starts inside its basin: bare), then switches to the

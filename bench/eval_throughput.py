@@ -1,4 +1,4 @@
-"""Trials per hour of the evaluation harness: local processes vs Ray, 1 vs 2 workers (issue 9).
+"""Trials per hour of the evaluation harness: local processes vs Ray, 1 vs 2 workers.
 
     nice .venv/bin/python bench/eval_throughput.py --bundle /tmp/dev-flow --trials 8
 

@@ -1,4 +1,4 @@
-"""Gate curve per head (paper Sec. III-E, Fig. 4; issues 6 and 9): ‖Δa‖ vs hand–object distance.
+"""Gate curve per head (paper Sec. III-E, Fig. 4): ‖Δa‖ vs hand–object distance.
 
 For each head, runs ``causeway eval gate`` (the harness's gate trials: every ordered pair (A, B) ×
 the probe steps of eval.yaml ``diagnostics.gate_steps`` × initial states × rollouts; see

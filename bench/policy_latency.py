@@ -1,5 +1,5 @@
 """CPU decode latency per chunk of the sim heads, bare vs Causeway write engaged; checkpoint sizes
-and training time (issue 6; paper Sec. V-A "Inference cost").
+and training time (paper Sec. V-A "Inference cost").
 
 Per head (``<bundles>/<head>``, loaded by :func:`causeway_core.bundle.load_bundle`, the policy
 node's loader), on one real sim observation (SimWorld at ``--task``'s initial state 0, seed 0,

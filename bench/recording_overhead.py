@@ -1,4 +1,4 @@
-"""Recording overhead on the control loop (issue 8): loop rate and command latency with and
+"""Recording overhead on the control loop: loop rate and command latency with and
 without the recorder running.
 
 What is measured (all processes on this machine, real DDS between them):

@@ -1,4 +1,4 @@
-"""The ``causeway bag``, ``causeway replay`` and ``causeway view`` verbs (issue 8).
+"""The ``causeway bag``, ``causeway replay`` and ``causeway view`` verbs.
 
 - ``causeway bag repair BAG``: rebuild truncated ``.mcap`` files of a bag directory (or one file)
   and ``metadata.yaml``; prints what was recovered per file. ``causeway bag info BAG``: topics,

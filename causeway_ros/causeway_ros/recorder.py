@@ -1,6 +1,6 @@
 """``ros2 run causeway_ros recorder``: log a run's topics (DESIGN.md §4) to a rosbag2-compatible MCAP bag.
 
-Issue 8 ("runs are logged to MCAP"). The node subscribes to every topic of the ROS graph in raw
+Every run is logged this way. The node subscribes to every topic of the ROS graph in raw
 (serialised) form, so the CDR bytes DDS delivered go into the bag untouched, and hands them to
 :class:`causeway_ros.bag.writer.BagWriter`:
 

@@ -1,4 +1,4 @@
-"""The whole stack end to end (issue 7): sim_node, policy_node and the recorder as separate
+"""The whole stack end to end: sim_node, policy_node and the recorder as separate
 processes over DDS; the instruction switches mid-task; the outcome comes from the sim's own
 success predicate (/sim/task_status), the engagement from /causeway/status, and the run's MCAP
 bag is read back by an independent reader (rosbags)."""

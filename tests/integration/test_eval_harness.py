@@ -1,4 +1,4 @@
-"""The evaluation harness end to end on a TINY sweep (issues 6 and 9): switch and from-scratch
+"""The evaluation harness end to end on a TINY sweep: switch and from-scratch
 trials → one JSONL → resume → report (from-scratch table, islands table, Table I), the from-scratch
 trials in a process where rclpy cannot be imported, and identical numbers on the local-process
 and Ray backends for the same seeds.

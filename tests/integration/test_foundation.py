@@ -1,4 +1,4 @@
-"""Issue 2: the colcon install runs, messages cross real DDS between processes, doctor reports."""
+"""The colcon install runs, messages cross real DDS between processes, doctor reports."""
 
 from __future__ import annotations
 

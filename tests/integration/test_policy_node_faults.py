@@ -1,4 +1,4 @@
-"""policy_node under bad input (issue 7): separate process, real DDS, a fake robot in the test.
+"""policy_node under bad input: separate process, real DDS, a fake robot in the test.
 
 Each case checks what the node did (commands, holds, status counts) and that it is still alive
 afterwards. The policy is an UNTRAINED development bundle: these tests are about the node's

@@ -1,4 +1,4 @@
-"""Issue 8: the recorder writes a rosbag2-compatible MCAP that an independent reader (rosbags
+"""The recorder writes a rosbag2-compatible MCAP that an independent reader (rosbags
 AnyReader, and the mcap reader) reads back with the counts and contents that were published.
 
 The publisher is a separate process publishing known messages on the DESIGN.md §4 topics with

@@ -1,4 +1,4 @@
-"""Issue 8: a recorded session reproduces its command stream — replayed over DDS into a FRESH
+"""A recorded session reproduces its command stream — replayed over DDS into a FRESH
 policy node (separate processes, installed executables), and re-decoded offline through the
 node's controller (``causeway replay BAG --policy CKPT``).
 

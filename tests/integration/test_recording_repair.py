@@ -1,4 +1,4 @@
-"""Issue 8: after SIGKILL every completed chunk is recovered by ``causeway bag repair`` (count
+"""After SIGKILL every completed chunk is recovered by ``causeway bag repair`` (count
 asserted against an independent scan of the truncated file), and a full disk stops recording
 cleanly without taking the recorder process down.
 """

@@ -1,4 +1,4 @@
-"""Issue 8: record a short run of the real ``sim_node`` (MuJoCo twin publishing the hardware topics)
+"""Record a short run of the real ``sim_node`` (MuJoCo twin publishing the hardware topics)
 and read it back with rosbags: joint names, camera image geometry, object names, and the bag's
 counts equal what the recorder received (recorder.json). Skipped while sim_bridge has no sim_node.
 """

@@ -1,4 +1,4 @@
-"""Issue 8: ``causeway view BAG`` writes a Rerun recording with the EE path, T0/T*, the basin box,
+"""``causeway view BAG`` writes a Rerun recording with the EE path, T0/T*, the basin box,
 camera streams, phase timeline, gains, ‖δ‖ and instruction events; Rerun's own verifier loads it."""
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""sim_node from a separate process over real DDS (issue 5): trajectories are followed, images
+"""sim_node (the MuJoCo twin on the hardware topics, DESIGN.md §4) from a separate process over
+real DDS: trajectories are followed, images
 arrive at the configured rate, the reset service works, the clock only moves forward."""
 
 from __future__ import annotations

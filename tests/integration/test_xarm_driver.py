@@ -1,4 +1,4 @@
-"""Issue 7, xarm_driver: the installed ``causeway_ros xarm_driver`` executable, as a separate process
+"""xarm_driver: the installed ``causeway_ros xarm_driver`` executable, as a separate process
 over real DDS, streaming to the recording XArmAPI double (causeway_ros.xarm_api_double).
 
 One driver run walks through the phases in order (each marks its start on the monotonic clock,

@@ -1,4 +1,4 @@
-"""The divergence report of ``causeway replay BAG --policy CKPT`` (issue 8): recorded commands
+"""The divergence report of ``causeway replay BAG --policy CKPT``: recorded commands
 against the commands re-decoded offline, tick by tick (see :mod:`.redecode`).
 
 Per control tick where either side sent a motion command: joint-space error = max over the six

@@ -1,4 +1,4 @@
-"""What a run was made of, as MCAP metadata records (issue 8): run parameters, policy checkpoint
+"""What a run was made of, as MCAP metadata records: run parameters, policy checkpoint
 hash, task library and git revision. Written at the start of every file of a bag (record
 ``causeway_run``) so that a single split file still says where it came from.
 """

@@ -1,5 +1,5 @@
 """``causeway replay BAG --policy CKPT``: re-decode a recorded run offline and compare it with the
-commands that were sent — a regression check for a new checkpoint or a code change (issue 8).
+commands that were sent — a regression check for a new checkpoint or a code change.
 
 The recorded observations go through the policy node's own controller
 (:func:`causeway_ros.policy_node.load_controller`: the one

@@ -1,4 +1,4 @@
-"""``causeway view BAG``: a Rerun recording (``.rrd``) of a recorded run (issue 8).
+"""``causeway view BAG``: a Rerun recording (``.rrd``) of a recorded run.
 
 Timeline ``bag_time``: seconds since the first message (log time). Entities:
 

@@ -11,7 +11,7 @@ What "rosbag2-compatible" means here (what ``ros2 bag play``/``ros2 bag info``, 
 - An MCAP metadata record ``rosbag2`` with ``serialized_metadata`` at the end of each file, and
   ``metadata.yaml`` (version 9) listing every file with its time range and message count.
 
-Durability (issue 8): messages are buffered in an open chunk that is written to the file when it
+Durability: messages are buffered in an open chunk that is written to the file when it
 reaches ``chunk_size_bytes`` (uncompressed) or when it is ``max_chunk_interval_s`` old, whichever
 comes first; each write goes straight to the file descriptor (no user-space buffer), so after a
 SIGKILL every completed chunk is in the file and :mod:`.repair` recovers it. ``fsync_chunks`` also
