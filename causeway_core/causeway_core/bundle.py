@@ -144,7 +144,9 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
             [f"no episodes of {t!r} in {dataset}" for t in tasks if t in library and t not in demonstrated]
         if problems:
             raise ValueError("tasks: " + "; ".join(problems))
-        kept = dict(ReentryLibrary.load(path / "reentry", library, basin_config).items())  # raises if none
+        kept_basins = ReentryLibrary.load_basins(path / "reentry", library, basin_config)  # raises if none
+        kept = dict(ReentryLibrary.from_basins({n: b for n, b in kept_basins.items() if n not in tasks},
+                                               load_schedule_config().target_rule).items())
         demos = [d for d in demos if d.task in tasks]
     made = ReentryLibrary.from_demonstrations(demos, library, basin_config, load_schedule_config())
     reentry = ReentryLibrary({**kept, **dict(made.items())})  # the re-made tasks replace the kept ones
@@ -156,24 +158,62 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
     return reentry
 
 
+def retarget_bundle(path: str | Path) -> ReentryLibrary:
+    """Re-make a bundle's T* by the current rule from the demonstrated sets M_B it already ships
+    (``reentry/demonstrated_sets.npz``; no dataset needed), after a change of the T* rule."""
+    from causeway_core.config import load_basin_config, load_schedule_config
+    from causeway_core.tasks import load_task_library
+
+    folder = Path(path) / "reentry"
+    basin_config = load_basin_config()
+    basins = ReentryLibrary.load_basins(folder, load_task_library(), basin_config)
+    reentry = ReentryLibrary.from_basins(basins, load_schedule_config().target_rule)
+    reentry.save(folder)
+    return reentry
+
+
+def target_lines(reentry: ReentryLibrary) -> list[str]:
+    """One line per task and phase: T* (offset, gripper state), support and spread, the basin size."""
+    lines = []
+    for name, entry in reentry.items():
+        for ph, t in entry.targets.targets.items():
+            off = ", ".join(f"{1000 * v:.0f}" for v in t.offset)
+            lines.append(f"{name} {ph}: T* = {t.reference} + ({off}) mm, {t.gripper_label}, demonstration "
+                         f"{t.source[0]} step {t.source[1]}; support {t.support:.0%} of {t.n_demonstrations}, "
+                         f"spread {1000 * t.position_spread_m:.1f} mm / {t.rotation_spread_rad:.3f} rad; "
+                         f"M_B {len(entry.basin.sets[ph])} states")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``causeway bundle CKPT --dataset DATA --gain-profile NAME``."""
+    """``causeway bundle CKPT --dataset DATA --gain-profile NAME`` / ``causeway bundle CKPT --retarget``."""
     import argparse
+
+    from causeway_core.targets import TargetRuleError
 
     parser = argparse.ArgumentParser(prog="causeway bundle", description=write_bundle_extras.__doc__.split("\n")[0])
     parser.add_argument("checkpoint", type=Path, help="LeRobot checkpoint folder (save_pretrained output)")
-    parser.add_argument("--dataset", type=Path, required=True, help="LeRobotDataset the policy was trained on")
-    parser.add_argument("--gain-profile", required=True, help="profile name in hardware_config/config/gains.yaml")
+    parser.add_argument("--dataset", type=Path, help="LeRobotDataset the policy was trained on")
+    parser.add_argument("--gain-profile", help="profile name in hardware_config/config/gains.yaml")
     parser.add_argument("--tasks", help="comma-separated task names: re-make only these tasks' T* and S_B(g) "
                         "from DATASET, keep the bundle's others")
+    parser.add_argument("--retarget", action="store_true",
+                        help="re-make T* by the current rule from the bundle's own demonstrated sets (no dataset)")
     args = parser.parse_args(argv)
+    if args.retarget == bool(args.dataset or args.gain_profile or args.tasks):
+        parser.error("give either --retarget, or --dataset and --gain-profile (with optional --tasks)")
+    if not args.retarget and not (args.dataset and args.gain_profile):
+        parser.error("--dataset and --gain-profile are both required to make a bundle")
     tasks = None if args.tasks is None else [t.strip() for t in args.tasks.split(",") if t.strip()]
     try:
-        reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile, tasks)
+        if args.retarget:
+            reentry = retarget_bundle(args.checkpoint)
+        else:
+            reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile, tasks)
+    except TargetRuleError as e:
+        parser.error(f"refused: {e}")
     except (ValueError, FileNotFoundError) as e:
         parser.error(str(e))
-    for name, entry in reentry.items():
-        phases = ", ".join(f"{ph}: {len(s)} states" for ph, s in entry.basin.sets.items())
-        print(f"{name}: T* for {sorted(entry.targets.targets)}; M_B {phases}")
-    print(f"wrote {args.checkpoint / 'reentry'} and {args.checkpoint / 'causeway.yaml'}")
+    print("\n".join(target_lines(reentry)))
+    print(f"wrote {args.checkpoint / 'reentry'}" + ("" if args.retarget else f" and {args.checkpoint / 'causeway.yaml'}"))
     return 0

@@ -142,14 +142,23 @@ class TargetRuleConfig:
     distance) from the contact pose, before contact (paper Sec. III-B: ~120 mm).
     ``placement_offset_m``: closed phase — T* is the demonstrated state this far from the
     grasp-completion pose, after it, within the start of the placement segment.
+    ``min_demonstrations``: fewer demonstrations of a task than this support no T*.
+    ``min_support``: share of the per-demonstration candidates that must agree with T* on the
+    hand's orientation (basin tolerances) and gripper state (else the task is refused).
     """
 
     approach_offset_m: float = 0.12
     placement_offset_m: float = 0.05
+    min_demonstrations: int = 3
+    min_support: float = 0.6
 
     def __post_init__(self) -> None:
         _positive("approach_offset_m", self.approach_offset_m)
         _positive("placement_offset_m", self.placement_offset_m)
+        if not isinstance(self.min_demonstrations, int) or self.min_demonstrations < 1:
+            raise ConfigError(f"min_demonstrations must be an integer >= 1, got {self.min_demonstrations!r}")
+        if not 0.0 < float(self.min_support) <= 1.0:
+            raise ConfigError(f"min_support must be in (0, 1], got {self.min_support!r}")
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.config import BasinConfig, ScheduleConfig
-from causeway_core.state import DemonstratedSet, Demonstration, EntryBasin
-from causeway_core.targets import TaskTargets, extract_task_targets
+from causeway_core.config import BasinConfig, ScheduleConfig, TargetRuleConfig
+from causeway_core.state import DemonstratedSet, Demonstration, EntryBasin, GripperState, object_centric_state
+from causeway_core.targets import TargetRuleError, TaskTargets, target_from_set
 from causeway_core.tasks import TaskLibrary
 
 TARGETS_FILE = "targets.yaml"
@@ -35,6 +35,32 @@ class TaskReentry:
 
     targets: TaskTargets
     basin: EntryBasin
+
+
+def gripper_state_of(label: str) -> GripperState:
+    """A GripperState with the discrete label ``label`` (:func:`causeway_core.state.gripper_label`)."""
+    if label == "open":
+        return GripperState(0.0, 0.0, is_open=True, holding=False)
+    if label == "closed_empty":
+        return GripperState(1.0, 1.0, is_open=False, holding=False)
+    if label.startswith("holding:"):
+        held = label.split(":", 1)[1]
+        return GripperState(0.6, 1.0, is_open=False, holding=True, held_object=None if held == "?" else held)
+    raise ValueError(f"unknown gripper label {label!r}")
+
+
+def target_outside_basin(entry: TaskReentry) -> list[str]:
+    """The phases whose T* (with its own gripper state) is outside the task's S_B(g), with the
+    failing components; empty when every T* is inside (Sec. IV-A: T* is chosen from S_B(g))."""
+    problems = []
+    task = entry.basin.task
+    for phase, t in entry.targets.targets.items():
+        xi = object_centric_state(task, t.offset, t.rotation, gripper_state_of(t.gripper_label),
+                                  {t.reference: np.zeros(3)})
+        check = entry.basin.contains(xi)
+        if not check.inside or check.phase != phase:
+            problems.append(f"{phase} phase: failing {list(check.failing) or [check.phase + ' branch']}")
+    return problems
 
 
 class ReentryLibrary(Mapping[str, TaskReentry]):
@@ -69,14 +95,28 @@ class ReentryLibrary(Mapping[str, TaskReentry]):
             if d.task not in library:
                 raise ValueError(f"demonstration of unknown task {d.task!r}")
             by_task.setdefault(d.task, []).append(d)
+        basins = {name: EntryBasin.from_demonstrations(task_demos, library[name], basin_config)
+                  for name, task_demos in by_task.items()}
+        return cls.from_basins(basins, schedule_config.target_rule)
+
+    @classmethod
+    def from_basins(cls, basins: Mapping[str, EntryBasin], rule: TargetRuleConfig) -> "ReentryLibrary":
+        """T* of every task and phase by the fixed rule, from each task's demonstrated sets M_B
+        (:func:`causeway_core.targets.target_from_set`), each checked to lie inside S_B(g)."""
         entries = {}
-        for name, task_demos in by_task.items():
-            task = library[name]
-            entries[name] = TaskReentry(
-                targets=extract_task_targets(task_demos, task, basin_config, schedule_config.target_rule),
-                basin=EntryBasin.from_demonstrations(task_demos, task, basin_config),
-            )
+        for name, basin in basins.items():
+            targets = TaskTargets(name, {ph: target_from_set(s, basin.task, basin.tolerances, rule)
+                                         for ph, s in basin.sets.items()})
+            entry = TaskReentry(targets=targets, basin=basin)
+            outside = target_outside_basin(entry)
+            if outside:
+                raise TargetRuleError(f"task {name!r}: T* lies outside S_B(g) — " + "; ".join(outside))
+            entries[name] = entry
         return cls(entries)
+
+    def retargeted(self, rule: TargetRuleConfig) -> "ReentryLibrary":
+        """The same basins with T* re-made by the current rule (``causeway bundle --retarget``)."""
+        return ReentryLibrary.from_basins(self.basins, rule)
 
     # ------------------------------------------------------------------ persistence
 
@@ -98,35 +138,44 @@ class ReentryLibrary(Mapping[str, TaskReentry]):
         np.savez_compressed(folder / SETS_FILE, **arrays)
         return folder
 
+    @staticmethod
+    def load_basins(folder: str | Path, library: TaskLibrary, basin_config: BasinConfig) -> dict[str, EntryBasin]:
+        """The entry basins S_B(g) (their demonstrated sets M_B) of ``folder/demonstrated_sets.npz``."""
+        folder = Path(folder)
+        if not (folder / SETS_FILE).is_file():
+            raise FileNotFoundError(f"re-entry data incomplete: no {folder / SETS_FILE}")
+        arrays = np.load(folder / SETS_FILE, allow_pickle=False)
+        sets: dict[str, dict[str, DemonstratedSet]] = {}
+        for key in arrays.files:
+            name, phase, field_name = key.split("/")
+            if field_name != "reference":
+                continue
+            if name not in library:
+                raise ValueError(f"{folder / SETS_FILE}: task {name!r} is not in the task library")
+            base = f"{name}/{phase}"
+            sets.setdefault(name, {})[phase] = DemonstratedSet(
+                task=name,
+                phase=phase,
+                reference=str(arrays[f"{base}/reference"]),
+                relative_position=arrays[f"{base}/relative_position"],
+                rotation=arrays[f"{base}/rotation"],
+                gripper_labels=tuple(str(x) for x in arrays[f"{base}/gripper_labels"]),
+                source=arrays[f"{base}/source"],
+            )
+        return {name: EntryBasin(library[name], s, basin_config.tolerances) for name, s in sets.items()}
+
     @classmethod
     def load(cls, folder: str | Path, library: TaskLibrary, basin_config: BasinConfig) -> "ReentryLibrary":
         folder = Path(folder)
-        for f in (TARGETS_FILE, SETS_FILE):
-            if not (folder / f).is_file():
-                raise FileNotFoundError(f"re-entry data incomplete: no {folder / f}")
+        if not (folder / TARGETS_FILE).is_file():
+            raise FileNotFoundError(f"re-entry data incomplete: no {folder / TARGETS_FILE}")
         targets_data = yaml.safe_load((folder / TARGETS_FILE).read_text()) or {}
-        arrays = np.load(folder / SETS_FILE, allow_pickle=False)
+        basins = cls.load_basins(folder, library, basin_config)
         entries = {}
         for name, tdict in targets_data.items():
             if name not in library:
                 raise ValueError(f"{folder / TARGETS_FILE}: task {name!r} is not in the task library")
-            sets = {}
-            for key in arrays.files:
-                task_name, phase, field_name = key.split("/")
-                if task_name != name or field_name != "reference":
-                    continue
-                base = f"{name}/{phase}"
-                sets[phase] = DemonstratedSet(
-                    task=name,
-                    phase=phase,
-                    reference=str(arrays[f"{base}/reference"]),
-                    relative_position=arrays[f"{base}/relative_position"],
-                    rotation=arrays[f"{base}/rotation"],
-                    gripper_labels=tuple(str(x) for x in arrays[f"{base}/gripper_labels"]),
-                    source=arrays[f"{base}/source"],
-                )
-            entries[name] = TaskReentry(
-                targets=TaskTargets.from_dict(tdict),
-                basin=EntryBasin(library[name], sets, basin_config.tolerances),
-            )
+            if name not in basins:
+                raise ValueError(f"{folder / SETS_FILE}: no demonstrated sets of task {name!r}")
+            entries[name] = TaskReentry(targets=TaskTargets.from_dict(tdict), basin=basins[name])
         return cls(entries)

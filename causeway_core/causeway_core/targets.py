@@ -2,26 +2,39 @@
 "Target", Sec. IV-B, Eq. 17).
 
 The T* rule — one fixed rule for every task and model, never tuned per task
-(:class:`~causeway_core.config.TargetRuleConfig` holds its two distances):
+(:class:`~causeway_core.config.TargetRuleConfig` holds its parameters). T* is a state the
+demonstrations **visit**: an element of the phase's demonstrated set M_B (Sec. III-B), never an
+average of states (an average of two yaw modes is a pose no demonstration visits).
 
-* **Open phase** (approach, gripper open). In every demonstration of B take the contact pose
-  (:func:`causeway_core.state.contact_step`: first closing command, or closest approach for
-  tasks without a grasp) and walk back along the demonstration to the first point — going
-  backwards — whose straight-line distance from the contact position reaches
-  ``approach_offset_m`` (0.12 m, the "pose on the demonstrated approach 120 mm before contact"
-  of Sec. III-B). Between the two bracketing steps the point is interpolated linearly in that
-  distance (position, and the o_B position) and geodesically in rotation. If the whole
-  pre-contact path is closer than that, step 0 is used.
-* **Closed phase** (holding o_B; pick-and-place only). From grasp completion
-  (:func:`causeway_core.state.grasp_completion_step`) walk forward through the start of the
-  placement segment (the closed-phase demonstrated set) to the first point whose distance from
-  the grasp position reaches ``placement_offset_m`` (0.05 m: lifted clear), interpolated the
-  same way; the segment's last step if it never does.
-* Each sample is expressed relative to the phase's task reference (o_B for open, d_B for closed),
-  so T* follows the object: ``p* = p_ref + offset``. The offsets are averaged arithmetically over
-  demonstrations; the orientations by their Karcher (geodesic L2) mean on SO(3), started from the
-  chordal mean ``project_to_so3(Σ R_i)``. World-frame orientation is kept as is: object
-  orientations are fixed in the evaluation settings (Sec. III-B).
+1. **One candidate per demonstration.** Walk the demonstration's states of the phase segment
+   away from its anchor and take the first *visited* state whose straight-line distance from the
+   anchor reaches the rule's distance:
+   * open phase (approach, up to first contact): anchor = the contact state (the segment's last
+     step, :func:`causeway_core.state.contact_step`), walking backwards, distance
+     ``approach_offset_m`` (0.12 m: "a pose on the demonstrated approach 120 mm before contact");
+   * closed phase (holding o_B; pick-and-place): anchor = grasp completion (the segment's first
+     step), walking forwards, distance ``placement_offset_m`` (0.05 m: lifted clear).
+   A demonstration whose segment never gets that far gives its farthest state (counted in
+   ``n_short``).
+2. **The medoid.** T* is the candidate with the least summed distance to the others in ξ-space,
+   the components scaled by the entry-basin tolerances (position / ``position_m``, approach axis
+   / ``approach_axis_deg``, roll / the roll band's half-width), with the parallel gripper's
+   half-turn symmetry: a hand rolled by π about its approach axis is the same grasp, so the
+   roll distance is the smaller of the two.
+3. **Support.** ``support`` = the share of candidates that agree with T* on the hand's
+   orientation and gripper state: approach axis within ``approach_axis_deg``, roll within the roll
+   band (either half-turn), the same gripper label. Below ``min_support`` the demonstrations do not
+   agree on one re-entry state (orientation modes beyond the half-turn, a gripper state that
+   differs between demonstrations) and the rule refuses the task; fewer than
+   ``min_demonstrations`` demonstrations too. Position is not part of the test: relative to d_B
+   it legitimately varies with the scene layout (the bowl is picked where it stood), and S_B(g)
+   is a union over all demonstrated states anyway; its spread is reported.
+
+T* keeps everything of the visited state that the policy conditions on and the references need:
+its offset from the phase's task reference (o_B open, d_B closed; ``p* = p_ref + offset``, so T*
+follows the object), R* (world frame: object orientations are fixed in the evaluation settings,
+Sec. III-B), the gripper label (the button's demonstrations travel with the fingers closed, so its
+T* is a closed-empty state) and where it came from (demonstration, step).
 
 The pre-point is ``T0 = (p* − d0 ẑ*_w, R*)`` with ``ẑ*_w = R* ẑ`` (Eq. 17). The handoff
 neighbourhood is ``|p − p*| ≤ position_m`` and ``angle(ẑ_w, ẑ*_w) ≤ approach_axis`` (roll not
@@ -41,55 +54,47 @@ from typing import Any
 
 import numpy as np
 
-from causeway_core.config import BasinConfig, Neighbourhood, TargetRuleConfig
+from causeway_core.config import BasinConfig, BasinTolerances, Neighbourhood, TargetRuleConfig
 from causeway_core.geometry import (
     Z_AXIS,
     _rot,
     _vec3,
     angle_between,
     matrix_from_quat_xyzw,
-    project_to_so3,
     quat_xyzw_from_matrix,
+    roll_offset,
     so3_exp,
-    so3_log,
 )
 from causeway_core.state import (
     CLOSED_PHASE,
     OPEN_PHASE,
+    DemonstratedSet,
     Demonstration,
-    contact_step,
-    placement_segment,
+    demonstrated_set,
 )
 from causeway_core.tasks import TaskSpec
 
 __all__ = [
+    "HALF_TURN",
     "RULE_NAME",
     "ReentryTarget",
+    "TargetRuleError",
     "TaskTargets",
     "extract_target",
     "extract_task_targets",
     "in_neighbourhood",
-    "mean_rotation",
     "prepoint",
+    "target_from_set",
 ]
 
 #: Identifier of the rule implemented here, stored with every serialised target.
-RULE_NAME = "contact-distance-karcher-v1"
+RULE_NAME = "visited-medoid-v2"
+#: The parallel gripper's symmetry: rolled by π about its own approach axis (R @ HALF_TURN).
+HALF_TURN = so3_exp(math.pi * Z_AXIS)
 
 
-def mean_rotation(rotations: Sequence[np.ndarray], iterations: int = 20, tol: float = 1e-12) -> np.ndarray:
-    """Karcher mean of rotations: argmin_R Σ |log(R_i Rᵀ)|², by fixed-point iteration
-    ``R ← Exp(mean_i log(R_i Rᵀ)) R`` from the chordal mean ``project_to_so3(Σ R_i)``."""
-    Rs = [_rot(R, f"rotations[{i}]") for i, R in enumerate(rotations)]
-    if not Rs:
-        raise ValueError("mean_rotation needs at least one rotation")
-    mean = project_to_so3(np.sum(Rs, axis=0))
-    for _ in range(iterations):
-        step = np.mean([so3_log(R @ mean.T) for R in Rs], axis=0)
-        mean = so3_exp(step) @ mean
-        if float(step @ step) < tol:
-            break
-    return project_to_so3(mean)
+class TargetRuleError(ValueError):
+    """The demonstrations of a task do not support a T* (too few, bimodal, too spread)."""
 
 
 def prepoint(p_star, R_star, d0: float) -> np.ndarray:
@@ -111,10 +116,12 @@ def in_neighbourhood(p, R, p_star, R_star, neighbourhood: Neighbourhood) -> bool
 class ReentryTarget:
     """T* of one task and gripper phase, relative to the phase's task reference.
 
-    offset (m) = p* − p_ref in the world frame; rotation = R* (world); position_spread_m and
-    rotation_spread_rad are the RMS deviations of the per-demonstration samples from the mean
-    (how consistent the demonstrations were); n_short counts demonstrations whose path was
-    shorter than the rule's distance (their end sample was used).
+    offset (m) = p* − p_ref in the world frame; rotation = R* (world); gripper_label = the
+    visited state's discrete gripper state (:func:`causeway_core.state.gripper_label`);
+    position_spread_m and rotation_spread_rad are the RMS deviations of the per-demonstration
+    candidates from T* (rotation modulo the half-turn); support = the share of candidates inside
+    T*'s tolerance box; n_short counts demonstrations whose segment was shorter than the rule's
+    distance (their farthest state was the candidate); source = (demonstration, step) of T*.
     """
 
     task: str
@@ -128,6 +135,14 @@ class ReentryTarget:
     n_short: int
     position_spread_m: float
     rotation_spread_rad: float
+    gripper_label: str = "open"
+    support: float = 1.0
+    source: tuple[int, int] = (-1, -1)
+
+    @property
+    def gripper_closure(self) -> float:
+        """Closure (0 open, 1 closed) of the visited state: what a placement at T* sets."""
+        return 0.0 if self.gripper_label == "open" else 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "offset", _vec3(self.offset, "offset"))
@@ -154,13 +169,17 @@ class ReentryTarget:
             "n_short": int(self.n_short),
             "position_spread_m": float(self.position_spread_m),
             "rotation_spread_rad": float(self.rotation_spread_rad),
+            "gripper_label": self.gripper_label,
+            "support": float(self.support),
+            "source": [int(x) for x in self.source],
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "ReentryTarget":
         keys = {
             "task", "phase", "reference", "offset_m", "rotation_xyzw", "rule", "distance_m",
-            "n_demonstrations", "n_short", "position_spread_m", "rotation_spread_rad",
+            "n_demonstrations", "n_short", "position_spread_m", "rotation_spread_rad", "gripper_label",
+            "support", "source",
         }
         if not isinstance(d, Mapping):
             raise ValueError("a serialised target must be a mapping")
@@ -168,7 +187,8 @@ class ReentryTarget:
         if unknown or missing:
             raise ValueError(f"serialised target: unknown keys {unknown}, missing keys {missing}")
         if d["rule"] != RULE_NAME:
-            raise ValueError(f"serialised target was made by rule {d['rule']!r}, this code implements {RULE_NAME!r}")
+            raise ValueError(f"serialised target was made by rule {d['rule']!r}, this code implements {RULE_NAME!r} "
+                             "(re-make the bundle's targets: causeway bundle BUNDLE --retarget)")
         return cls(
             task=str(d["task"]),
             phase=str(d["phase"]),
@@ -181,6 +201,9 @@ class ReentryTarget:
             n_short=int(d["n_short"]),
             position_spread_m=float(d["position_spread_m"]),
             rotation_spread_rad=float(d["rotation_spread_rad"]),
+            gripper_label=str(d["gripper_label"]),
+            support=float(d["support"]),
+            source=(int(d["source"][0]), int(d["source"][1])),
         )
 
 
@@ -234,26 +257,91 @@ class TaskTargets:
         raise ValueError(f"unknown target file type {path.suffix!r}; use .json or .yaml")
 
 
-def _sample_at_distance(
-    demo: Demonstration, ref_pos: np.ndarray, steps: Sequence[int], anchor: np.ndarray, distance: float
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Walk ``steps`` (ordered away from the anchor); return (offset, R, short) at the first point
-    whose distance from ``anchor`` reaches ``distance``, interpolated between bracketing steps."""
-    prev = None
-    for t in steps:
-        d = float(np.linalg.norm(demo.ee_pos[t] - anchor))
-        if d >= distance:
-            if prev is None:
-                return demo.ee_pos[t] - ref_pos[t], demo.ee_rot[t], False
-            d_prev = float(np.linalg.norm(demo.ee_pos[prev] - anchor))
-            s = (distance - d_prev) / (d - d_prev) if d > d_prev else 1.0
-            pos = (1 - s) * demo.ee_pos[prev] + s * demo.ee_pos[t]
-            ref = (1 - s) * ref_pos[prev] + s * ref_pos[t]
-            R = so3_exp(s * so3_log(demo.ee_rot[t] @ demo.ee_rot[prev].T)) @ demo.ee_rot[prev]
-            return pos - ref, R, False
-        prev = t
-    last = steps[-1]
-    return demo.ee_pos[last] - ref_pos[last], demo.ee_rot[last], True
+
+def _candidates(dset: DemonstratedSet, distance: float) -> tuple[list[int], int]:
+    """Step 1 of the rule: per demonstration, the index into ``dset`` of the first visited state at
+    ``distance`` (m) or more from the segment's anchor; and how many never got that far."""
+    picks, n_short = [], 0
+    for demo in np.unique(dset.source[:, 0]):
+        idx = np.flatnonzero(dset.source[:, 0] == demo)
+        idx = idx[np.argsort(dset.source[idx, 1])]
+        if dset.phase == OPEN_PHASE:
+            idx = idx[::-1]  # from the contact state backwards
+        d = np.linalg.norm(dset.relative_position[idx] - dset.relative_position[idx[0]], axis=1)
+        far = np.flatnonzero(d >= distance)
+        if far.size:
+            picks.append(int(idx[far[0]]))
+        else:
+            picks.append(int(idx[int(np.argmax(d))]))
+            n_short += 1
+    return picks, n_short
+
+
+def _roll_modulo_half_turn(R_star: np.ndarray, R: np.ndarray) -> float:
+    """Signed roll of ``R`` relative to ``R_star`` (:func:`geometry.roll_offset`), the smaller of
+    ``R`` and ``R @ HALF_TURN`` (the same grasp of a parallel gripper)."""
+    a, b = roll_offset(R_star, R), roll_offset(R_star, R @ HALF_TURN)
+    return a if abs(a) <= abs(b) else b
+
+
+def _components(x_star, R_star, xs, Rs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(position m, approach-axis rad, roll rad modulo the half-turn) of each state vs (x*, R*)."""
+    pos = np.linalg.norm(xs - x_star, axis=1)
+    axis = np.array([angle_between(R @ Z_AXIS, R_star @ Z_AXIS) for R in Rs])
+    roll = np.array([_roll_modulo_half_turn(R_star, R) for R in Rs])
+    return pos, axis, roll
+
+
+def target_from_set(dset: DemonstratedSet, task: TaskSpec, tolerances: BasinTolerances,
+                    rule: TargetRuleConfig) -> ReentryTarget:
+    """T* of one task and gripper phase from its demonstrated set M_B (module docstring, steps
+    1–3); raises :class:`TargetRuleError`, naming the task, when the set supports no T*."""
+    if dset.task != task.name:
+        raise ValueError(f"demonstrated set is of {dset.task!r}, not {task.name!r}")
+    if dset.phase == CLOSED_PHASE and not task.has_grasp:
+        raise ValueError(f"task {task.name!r} has no grasp, so no closed-phase target")
+    distance = rule.approach_offset_m if dset.phase == OPEN_PHASE else rule.placement_offset_m
+    picks, n_short = _candidates(dset, distance)
+    where = f"task {task.name!r} ({dset.phase} phase)"
+    if len(picks) < rule.min_demonstrations:
+        raise TargetRuleError(f"{where}: {len(picks)} demonstrations, the T* rule needs at least "
+                              f"{rule.min_demonstrations}")
+    xs, Rs = dset.relative_position[picks], dset.rotation[picks]
+    labels = [dset.gripper_labels[i] for i in picks]
+    roll_scale = 0.5 * (tolerances.roll_positive_rad + tolerances.roll_negative_rad)
+    cost = np.zeros(len(picks))
+    for i in range(len(picks)):
+        pos, axis, roll = _components(xs[i], Rs[i], xs, Rs)
+        cost[i] = np.sum(np.sqrt((pos / tolerances.position_m) ** 2 + (axis / tolerances.approach_axis_rad) ** 2
+                                 + (roll / roll_scale) ** 2))
+    best = int(np.argmin(cost))
+    pos, axis, roll = _components(xs[best], Rs[best], xs, Rs)
+    inside = ((axis <= tolerances.approach_axis_rad) & (roll >= -tolerances.roll_negative_rad) & (roll <= tolerances.roll_positive_rad)
+              & np.array([lab == labels[best] for lab in labels]))
+    support = float(np.mean(inside))
+    if support < rule.min_support:
+        raise TargetRuleError(
+            f"{where}: the demonstrations agree on no re-entry state — {support:.0%} of the {len(picks)} "
+            f"candidates lie within tolerance of the best one (the rule needs {rule.min_support:.0%}); "
+            f"orientation modes beyond the gripper's half-turn, or gripper states that differ (rotation "
+            f"spread {float(np.sqrt(np.mean(axis ** 2 + roll ** 2))):.2f} rad)")
+    src = dset.source[picks[best]]
+    return ReentryTarget(
+        task=task.name,
+        phase=dset.phase,
+        reference=dset.reference,
+        offset=xs[best],
+        rotation=Rs[best],
+        rule=RULE_NAME,
+        distance_m=distance,
+        n_demonstrations=len(picks),
+        n_short=n_short,
+        position_spread_m=float(np.sqrt(np.mean(pos ** 2))),
+        rotation_spread_rad=float(np.sqrt(np.mean(axis ** 2 + roll ** 2))),
+        gripper_label=labels[best],
+        support=support,
+        source=(int(src[0]), int(src[1])),
+    )
 
 
 def extract_target(
@@ -263,53 +351,12 @@ def extract_target(
     basin_config: BasinConfig,
     rule: TargetRuleConfig,
 ) -> ReentryTarget:
-    """T* of ``task`` in gripper phase ``phase`` by the module's fixed rule (see module docstring)."""
-    if not demos:
-        raise ValueError(f"no demonstrations of task {task.name!r}")
-    th = basin_config.gripper
-    offsets, rotations, n_short = [], [], 0
-    for i, demo in enumerate(demos):
-        if demo.task != task.name:
-            raise ValueError(f"demonstration {i} is of task {demo.task!r}, not {task.name!r}")
-        if phase == OPEN_PHASE:
-            reference = task.manipulated_object
-            t_c = contact_step(demo, task, th, i)
-            steps = list(range(t_c, -1, -1))
-            distance = rule.approach_offset_m
-        elif phase == CLOSED_PHASE:
-            if not task.has_grasp:
-                raise ValueError(f"task {task.name!r} has no grasp, so no closed-phase target")
-            reference = task.destination
-            seg = placement_segment(demo, task, th, basin_config.demonstrated_set.placement_steps, i)
-            steps = list(range(seg.start, max(seg.stop, seg.start + 1)))
-            distance = rule.placement_offset_m
-        else:
-            raise ValueError(f"phase must be {OPEN_PHASE!r} or {CLOSED_PHASE!r}, got {phase!r}")
-        if reference not in demo.object_pos:
-            raise KeyError(f"demonstration {i} of {task.name!r} has no pose for {reference!r}")
-        anchor = demo.ee_pos[steps[0]]
-        off, R, short = _sample_at_distance(demo, demo.object_pos[reference], steps, anchor, distance)
-        offsets.append(off)
-        rotations.append(R)
-        n_short += int(short)
-    offsets_arr = np.asarray(offsets)
-    mean_offset = offsets_arr.mean(axis=0)
-    R_star = mean_rotation(rotations)
-    pos_spread = float(np.sqrt(np.mean(np.sum((offsets_arr - mean_offset) ** 2, axis=1))))
-    rot_spread = float(np.sqrt(np.mean([np.sum(so3_log(R @ R_star.T) ** 2) for R in rotations])))
-    return ReentryTarget(
-        task=task.name,
-        phase=phase,
-        reference=reference,
-        offset=mean_offset,
-        rotation=R_star,
-        rule=RULE_NAME,
-        distance_m=distance,
-        n_demonstrations=len(demos),
-        n_short=n_short,
-        position_spread_m=pos_spread,
-        rotation_spread_rad=rot_spread,
-    )
+    """T* of ``task`` in gripper phase ``phase`` from demonstrations (via their M_B)."""
+    if phase not in (OPEN_PHASE, CLOSED_PHASE):
+        raise ValueError(f"phase must be {OPEN_PHASE!r} or {CLOSED_PHASE!r}, got {phase!r}")
+    if phase == CLOSED_PHASE and not task.has_grasp:
+        raise ValueError(f"task {task.name!r} has no grasp, so no closed-phase target")
+    return target_from_set(demonstrated_set(demos, task, phase, basin_config), task, basin_config.tolerances, rule)
 
 
 def extract_task_targets(

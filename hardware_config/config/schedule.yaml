@@ -19,3 +19,5 @@ schedule:
   target_rule:              # the one fixed T* rule (causeway_core/targets.py)
     approach_offset_m: 0.12   # open phase: demonstrated state 120 mm before the contact pose
     placement_offset_m: 0.05  # closed phase: demonstrated state 50 mm after grasp completion
+    min_demonstrations: 3     # fewer demonstrations of a task support no T* (a medoid of two is either one)
+    min_support: 0.6          # share of per-demonstration candidates agreeing with T* on orientation + gripper (a clear majority)

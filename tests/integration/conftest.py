@@ -15,4 +15,4 @@ def dev_bundle(tmp_path_factory):
     """A policy bundle around an UNTRAINED SimVLA (node mechanics only, never behaviour)."""
     from causeway_core.eval.demos import make_dev_bundle
 
-    return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "dev-flow", head="flow", init_indices=range(2))
+    return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "dev-flow", head="flow", init_indices=range(3))

@@ -30,7 +30,7 @@ TINY = ["--initial-states", "1", "--rollouts", "1", "--render-size", "32", "--ta
 def dev_bundle(tmp_path_factory):
     from causeway_core.eval.demos import make_dev_bundle
 
-    return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "flow", head="flow", init_indices=range(2),
+    return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "flow", head="flow", init_indices=range(3),
                            image_size=32)
 
 

@@ -164,10 +164,11 @@ def run_tolerance(spec: TrialSpec, ctx) -> dict[str, Any]:
     seed_everything(spec.seed)
     world = ctx.world
     world.reset(spec.target, spec.init_index, spec.rollout, render=False)
-    p_star, R_star = ctx.reentry[spec.target].targets[OPEN_PHASE].world_pose(object_positions(world))
+    target = ctx.reentry[spec.target].targets[OPEN_PHASE]
+    p_star, R_star = target.world_pose(object_positions(world))
     p, R = perturbed_target(p_star, R_star, comp, off)
     ik = ctx.kinematics.ik(p, R, world.arm_q())
-    closure = 1.0 if (comp == "gripper" and off >= 0.5) else 0.0
+    closure = float(off >= 0.5) if comp == "gripper" else target.gripper_closure
     world.set_joint_state(ik.q, closure)
     controller, _ = build_controller(ctx, "bare")
     ro = robot_observation(world.observe(render=False))

@@ -124,9 +124,10 @@ def object_positions(world) -> dict[str, np.ndarray]:
     return {n: p for n, (p, _q) in world.object_poses().items()}
 
 
-def reference_target(ctx, world, task: str) -> tuple[str, np.ndarray, np.ndarray]:
-    """(phase, p*, R*) of ``task`` for the privileged references: the closed-phase T* when the
-    hand (privileged sim contact) holds o_B of a pick-and-place task, else the open-phase T*."""
+def reference_target(ctx, world, task: str) -> tuple[str, np.ndarray, np.ndarray, float]:
+    """(phase, p*, R*, closure) of ``task`` for the privileged references: the closed-phase T*
+    when the hand (privileged sim contact) holds o_B of a pick-and-place task, else the open-phase
+    T*; closure is T*'s demonstrated gripper state (1 while holding o_B)."""
     from causeway_core.state import CLOSED_PHASE, OPEN_PHASE
 
     spec = ctx.library[task]
@@ -134,19 +135,21 @@ def reference_target(ctx, world, task: str) -> tuple[str, np.ndarray, np.ndarray
     holding = world.held_object() == spec.manipulated_object
     phase = CLOSED_PHASE if (spec.has_grasp and holding and CLOSED_PHASE in targets.targets) else OPEN_PHASE
     p, R = targets[phase].world_pose(object_positions(world))
-    return phase, p, R
+    return phase, p, R, targets[phase].gripper_closure
 
 
 def place_at_target(ctx, world, task: str) -> dict[str, Any]:
-    """State placement (reference): teleport the arm to B's open-phase T* by IK, gripper open;
-    the scene is kept (a held object drops)."""
+    """State placement (reference): teleport the arm to B's open-phase T* by IK, the gripper in
+    T*'s demonstrated state (open, or closed empty for a press task whose demonstrations travel
+    closed); the scene is kept (a held object drops)."""
     from causeway_core.state import OPEN_PHASE
 
-    p, R = ctx.reentry[task].targets[OPEN_PHASE].world_pose(object_positions(world))
+    target = ctx.reentry[task].targets[OPEN_PHASE]
+    p, R = target.world_pose(object_positions(world))
     res = ctx.kinematics.ik(p, R, world.arm_q())
-    world.set_joint_state(res.q, 0.0)
+    world.set_joint_state(res.q, target.gripper_closure)
     return {"ik_converged": bool(res.converged), "ik_position_error_m": float(res.pos_error),
-            "ik_rotation_error_rad": float(res.rot_error)}
+            "ik_rotation_error_rad": float(res.rot_error), "gripper_closure": target.gripper_closure}
 
 
 def _log(R: np.ndarray) -> np.ndarray:
@@ -161,8 +164,9 @@ class ServoReference:
 
     single-point: straight to (p*, R*), translation and rotation together. wrist-first: lift by
     ``wrist_first_lift_m``, rotate the wrist to R* in place, go to the pre-point p0 = p* − d0 ẑ*
-    (Eq. 17), then to p*. A closed gripper not holding o_B is opened first. Each call of
-    :meth:`act` returns one 7-D action (DESIGN.md §6) or None when the servo is done.
+    (Eq. 17), then to p*. A closed gripper not holding o_B is opened first; on the way the
+    gripper is commanded to T*'s demonstrated state. Each call of :meth:`act` returns one 7-D
+    action (DESIGN.md §6) or None when the servo is done.
     """
 
     ctx: Any
@@ -176,8 +180,7 @@ class ServoReference:
 
     def start(self, world) -> None:
         cfg = self.ctx.config.references
-        phase, p_star, R_star = reference_target(self.ctx, world, self.task)
-        self.gripper_cmd = 1.0 if phase == "closed" else 0.0
+        phase, p_star, R_star, self.gripper_cmd = reference_target(self.ctx, world, self.task)
         self.releasing = phase != "closed" and world.gripper_closure() > 0.1
         p, R = world.ee_pose()
         if self.wrist_first:

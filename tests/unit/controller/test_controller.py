@@ -13,7 +13,7 @@ pytestmark = [pytest.mark.models, pytest.mark.sim]
 def bundle_path(tmp_path_factory):
     from causeway_core.eval.demos import make_dev_bundle
 
-    return make_dev_bundle(tmp_path_factory.mktemp("ctl") / "dev-parallel", head="parallel", init_indices=range(2))
+    return make_dev_bundle(tmp_path_factory.mktemp("ctl") / "dev-parallel", head="parallel", init_indices=range(3))
 
 
 def make_controller(bundle_path, method="causeway"):

@@ -3,6 +3,7 @@ serialisation."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,14 +12,15 @@ from core_synth import CONTACT_OFFSET, R_DOWN, STEP, button_demo, pick_place_dem
 
 from causeway_core.config import BasinConfig, Neighbourhood, TargetRuleConfig
 from causeway_core.geometry import so3_exp, so3_log
-from causeway_core.state import CLOSED_PHASE, OPEN_PHASE
+from causeway_core.state import CLOSED_PHASE, OPEN_PHASE, demonstrated_set
 from causeway_core.targets import (
+    HALF_TURN,
     ReentryTarget,
+    TargetRuleError,
     TaskTargets,
     extract_target,
     extract_task_targets,
     in_neighbourhood,
-    mean_rotation,
     prepoint,
 )
 from causeway_core.tasks import load_task_library
@@ -26,82 +28,97 @@ from causeway_core.tasks import load_task_library
 LIB = load_task_library()
 CFG = BasinConfig()
 RULE = TargetRuleConfig()
+ONE_DEMO = TargetRuleConfig(min_demonstrations=1)
 
 
 def rot_close(A, B, atol=1e-9):
     return np.linalg.norm(so3_log(A @ B.T)) < atol
 
 
-def test_open_phase_target_known_answer_over_varied_demos():
-    """Demos with different bowl positions and approach directions: p* − p_bowl is the mean of
-    contact_offset + 0.12·u_i, and R* the common orientation."""
-    dirs = [(0, 0, 1), (0.3, 0, 1), (-0.3, 0.2, 1), (0, -0.4, 1)]
-    bowls = [(0.45, 0.0, 0.05), (0.5, 0.1, 0.05), (0.4, -0.1, 0.05), (0.42, 0.05, 0.06)]
-    demos, expected = [], []
-    for d, b in zip(dirs, bowls):
-        demo, info = pick_place_demo(obj_pos=b, approach_dir=d)
-        demos.append(demo)
-        expected.append(CONTACT_OFFSET + RULE.approach_offset_m * info["u"])
-    t = extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE)
-    assert t.reference == "bowl" and t.n_demonstrations == 4 and t.n_short == 0
-    np.testing.assert_allclose(t.offset, np.mean(expected, axis=0), atol=1e-12)
+RULE_AT_13 = TargetRuleConfig(approach_offset_m=0.125, placement_offset_m=0.05)  # first visited step >= is 0.13 m
+
+
+def test_open_phase_target_is_the_visited_medoid():
+    """Five demos approach along different directions; the candidates are the visited states
+    0.13 m before contact (the first >= 0.125 m at 0.01 m per step); T* is the central one
+    (straight down), exactly a visited state, with its source and full support."""
+    dirs = [(0, 0, 1), (0.1, 0, 1), (-0.1, 0, 1), (0, 0.1, 1), (0, -0.1, 1)]
+    demos = [pick_place_demo(approach_dir=d)[0] for d in dirs]
+    t = extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE_AT_13)
+    assert t.reference == "bowl" and t.n_demonstrations == 5 and t.n_short == 0
+    np.testing.assert_allclose(t.offset, CONTACT_OFFSET + [0.0, 0.0, 0.13], atol=1e-12)
     assert rot_close(t.rotation, R_DOWN)
-    assert t.position_spread_m > 0.0 and t.rotation_spread_rad < 1e-9
-    # It follows the object.
-    p_star, R_star = t.world_pose({"bowl": np.array([0.1, 0.2, 0.3])})
+    assert t.source == (0, 30 - 13) and t.gripper_label == "open" and t.gripper_closure == 0.0
+    assert t.support == 1.0 and t.position_spread_m > 0.0
+    p_star, _ = t.world_pose({"bowl": np.array([0.1, 0.2, 0.3])})  # it follows the object
     np.testing.assert_allclose(p_star, [0.1, 0.2, 0.3] + t.offset)
 
 
-def test_open_phase_target_interpolates_between_steps():
-    """Rotation changing at a constant rate along the approach: T* sits at the fractional step
-    where the hand is 0.12 m from contact, and R* is the rotation at that fractional step."""
-    rate = np.array([0.0, 0.01, 0.02])
-    # 0.1234 m falls between two demonstration steps (0.01 m apart).
-    demo, info = pick_place_demo(rot_rate=rate, n_approach=30)
-    rule = TargetRuleConfig(approach_offset_m=0.1234, placement_offset_m=0.05)
-    t = extract_target([demo], LIB["plate"], OPEN_PHASE, CFG, rule)
-    np.testing.assert_allclose(t.offset, CONTACT_OFFSET + 0.1234 * info["u"], atol=1e-12)
-    k = info["t_contact"] - 0.1234 / STEP  # fractional step index
-    assert rot_close(t.rotation, so3_exp(rate * k) @ R_DOWN, atol=1e-9)
+@pytest.mark.parametrize("seed", range(5))
+def test_target_is_always_a_state_of_the_demonstrated_set(seed):
+    """Whatever the demos, T* (offset, R*) is an element of M_B — never an average."""
+    rng = np.random.default_rng(seed)
+    demos = [pick_place_demo(approach_dir=(*rng.normal(0, 0.2, 2), 1.0), rot_rate=rng.normal(0, 0.005, 3),
+                             obj_pos=(0.45 + rng.normal(0, 0.02), rng.normal(0, 0.02), 0.05))[0] for _ in range(7)]
+    t = extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE)
+    M = demonstrated_set(demos, LIB["plate"], OPEN_PHASE, CFG)
+    i = int(np.flatnonzero((M.source == t.source).all(axis=1))[0])
+    np.testing.assert_allclose(t.offset, M.relative_position[i], atol=0)
+    np.testing.assert_allclose(t.rotation, M.rotation[i], atol=1e-12)
 
 
-def test_closed_phase_target_known_answer():
-    demos, expected = [], []
-    for b, q in (((0.45, 0.0, 0.05), (0.45, 0.3, 0.02)), ((0.5, 0.1, 0.05), (0.4, 0.35, 0.02))):
-        demo, info = pick_place_demo(obj_pos=b, dest_pos=q)
-        demos.append(demo)
-        expected.append(info["contact"] + np.array([0, 0, RULE.placement_offset_m]) - np.asarray(q))
-    t = extract_target(demos, LIB["plate"], CLOSED_PHASE, CFG, RULE)
-    assert t.reference == "plate"
-    np.testing.assert_allclose(t.offset, np.mean(expected, axis=0), atol=1e-12)
+def test_half_turn_modes_are_one_grasp_but_other_yaw_modes_are_refused():
+    """Demos half of which turn the hand by pi about its approach axis (the parallel gripper's
+    symmetry): one mode, T* is one of the visited orientations (the Karcher mean of the two
+    would sit pi/2 from both). Half turned by pi/2 instead: bimodal, the task is refused."""
+    flipped = R_DOWN @ HALF_TURN
+    demos = [pick_place_demo(R_base=R, obj_pos=(0.45, 0.01 * i, 0.05))[0]
+             for i, R in enumerate([R_DOWN, flipped] * 3)]
+    t = extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE)
+    assert t.support == 1.0 and t.rotation_spread_rad < 1e-9
+    assert rot_close(t.rotation, R_DOWN) or rot_close(t.rotation, flipped)
+    quarter = R_DOWN @ so3_exp([0.0, 0.0, math.pi / 2])
+    demos = [pick_place_demo(R_base=R, obj_pos=(0.45, 0.01 * i, 0.05))[0]
+             for i, R in enumerate([R_DOWN, quarter] * 3)]
+    with pytest.raises(TargetRuleError, match="task 'plate' \\(open phase\\).*agree on no re-entry state"):
+        extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE)
+
+
+def test_too_few_demonstrations_are_refused():
+    demos = [pick_place_demo()[0] for _ in range(RULE.min_demonstrations - 1)]
+    with pytest.raises(TargetRuleError, match="task 'plate'.*at least"):
+        extract_target(demos, LIB["plate"], OPEN_PHASE, CFG, RULE)
+
+
+def test_closed_phase_target_is_a_visited_placement_state():
+    """After grasp completion the hand lifts 0.015 m per step: the first visited state >= 0.05 m
+    from the grasp is 0.06 m up; relative to d_B, the medoid of the five destinations."""
+    dests = [(0.45, 0.3, 0.02), (0.46, 0.3, 0.02), (0.44, 0.3, 0.02), (0.45, 0.31, 0.02), (0.45, 0.29, 0.02)]
+    demos, infos = zip(*(pick_place_demo(dest_pos=q) for q in dests))
+    t = extract_target(list(demos), LIB["plate"], CLOSED_PHASE, CFG, RULE)
+    assert t.reference == "plate" and t.gripper_label == "holding:bowl" and t.gripper_closure == 1.0
+    np.testing.assert_allclose(t.offset, infos[0]["contact"] + [0, 0, 0.06] - np.asarray(dests[0]), atol=1e-12)
     assert rot_close(t.rotation, R_DOWN)
 
 
-def test_short_demo_uses_its_start_and_says_so():
+def test_short_demo_uses_its_farthest_state_and_says_so():
     demo, info = pick_place_demo(n_approach=5)  # only 0.05 m of approach
-    t = extract_target([demo], LIB["plate"], OPEN_PHASE, CFG, RULE)
+    t = extract_target([demo], LIB["plate"], OPEN_PHASE, CFG, ONE_DEMO)
     assert t.n_short == 1
     np.testing.assert_allclose(t.offset, CONTACT_OFFSET + 5 * STEP * info["u"], atol=1e-12)
 
 
-def test_button_has_only_an_open_target():
+def test_button_has_only_an_open_target_in_its_demonstrated_gripper_state():
+    """A press task's demos that travel with the fingers closed give a closed-empty T*."""
     demo, info = button_demo()
-    tt = extract_task_targets([demo], LIB["button"], CFG, RULE)
-    assert set(tt.targets) == {OPEN_PHASE}
+    tt = extract_task_targets([demo], LIB["button"], CFG, ONE_DEMO)
+    assert set(tt.targets) == {OPEN_PHASE} and tt[OPEN_PHASE].gripper_label == "open"
     np.testing.assert_allclose(tt[OPEN_PHASE].offset, CONTACT_OFFSET + 0.12 * info["u"], atol=1e-12)
+    closed = dataclasses.replace(demo, gripper=np.ones(demo.length), gripper_cmd=np.ones(demo.length))
+    t = extract_target([closed], LIB["button"], OPEN_PHASE, CFG, ONE_DEMO)
+    assert t.gripper_label == "closed_empty" and t.gripper_closure == 1.0
     with pytest.raises(ValueError, match="no grasp"):
-        extract_target([demo], LIB["button"], CLOSED_PHASE, CFG, RULE)
-
-
-def test_mean_rotation_known_answers():
-    base = so3_exp([0.3, -0.5, 0.2])
-    axis = np.array([0.0, 0.6, 0.8])
-    Rs = [so3_exp(a * axis) @ base for a in (-0.4, -0.1, 0.1, 0.4)]
-    assert rot_close(mean_rotation(Rs), base, atol=1e-10)
-    assert rot_close(mean_rotation([base]), base, atol=1e-12)
-    # Karcher mean of two rotations is the geodesic midpoint.
-    R1, R2 = so3_exp([0.0, 0.0, 0.2]) @ base, so3_exp([0.0, 0.0, 1.4]) @ base
-    assert rot_close(mean_rotation([R1, R2]), so3_exp([0.0, 0.0, 0.8]) @ base, atol=1e-9)
+        extract_target([demo], LIB["button"], CLOSED_PHASE, CFG, ONE_DEMO)
 
 
 def test_prepoint_eq17():
@@ -129,7 +146,7 @@ def test_neighbourhood():
 @pytest.mark.parametrize("suffix", [".json", ".yaml"])
 def test_targets_round_trip_through_files(tmp_path, suffix):
     demo, _ = pick_place_demo(rot_rate=(0.01, 0.0, 0.03))
-    tt = extract_task_targets([demo], LIB["plate"], CFG, RULE)
+    tt = extract_task_targets([demo], LIB["plate"], CFG, ONE_DEMO)
     path = tmp_path / f"plate_targets{suffix}"
     tt.save(path)
     back = TaskTargets.load(path)
@@ -138,12 +155,13 @@ def test_targets_round_trip_through_files(tmp_path, suffix):
         a, b = tt[ph], back[ph]
         np.testing.assert_allclose(b.offset, a.offset, atol=1e-15)
         assert rot_close(b.rotation, a.rotation, atol=1e-12)
-        assert (b.reference, b.rule, b.n_demonstrations) == (a.reference, a.rule, a.n_demonstrations)
+        assert (b.reference, b.rule, b.n_demonstrations, b.gripper_label, b.support, b.source) == \
+            (a.reference, a.rule, a.n_demonstrations, a.gripper_label, a.support, a.source)
 
 
 def test_serialised_target_rejects_unknown_keys_and_other_rules():
     demo, _ = pick_place_demo()
-    d = extract_target([demo], LIB["plate"], OPEN_PHASE, CFG, RULE).to_dict()
+    d = extract_target([demo], LIB["plate"], OPEN_PHASE, CFG, ONE_DEMO).to_dict()
     with pytest.raises(ValueError, match="unknown keys \\['extra'\\]"):
         ReentryTarget.from_dict({**d, "extra": 1})
     with pytest.raises(ValueError, match="rule"):

@@ -1,4 +1,5 @@
-"""causeway bundle --tasks: re-make one task's T* and S_B(g) from new demos, keep the others."""
+"""causeway bundle --tasks: re-make one task's T* and S_B(g) from new demos, keep the others;
+causeway bundle --retarget: re-make T* from the bundle's own M_B, and refuse a task without one."""
 
 import shutil
 
@@ -15,10 +16,11 @@ pytest.importorskip("lerobot.datasets.lerobot_dataset")
 
 @pytest.fixture(scope="module")
 def one_corn_demo(tmp_path_factory):
+    """Three corn demos: the fewest the T* rule accepts (schedule.yaml target_rule.min_demonstrations)."""
     from sim_bridge.collect import main
 
     out = tmp_path_factory.mktemp("corn") / "demos"
-    assert main(["--tasks", "corn", "--episodes-per-task", "1", "--out", str(out), "--no-render",
+    assert main(["--tasks", "corn", "--episodes-per-task", "3", "--out", str(out), "--no-render",
                  "--repo-id", "test/corn", "--corn-grasp-yaw", "1.5708"]) == 0
     return out
 
@@ -57,12 +59,12 @@ def test_bundle_tasks_remakes_only_the_named_task(tmp_path, one_corn_demo):
         assert _same(after[task], before[task]), task
         for key in (k for k in sets_before if k.startswith(f"{task}/")):
             assert np.array_equal(sets_after[key], sets_before[key]), key
-    assert {p: t["n_demonstrations"] for p, t in after["corn"]["targets"].items()} == {"open": 1, "closed": 1}
+    assert {p: t["n_demonstrations"] for p, t in after["corn"]["targets"].items()} == {"open": 3, "closed": 3}
     assert not _same(after["corn"], before["corn"])
     assert len(sets_after["corn/open/source"]) < len(sets_before["corn/open/source"])
     # the bundle still loads, every task in it, corn's T* the new one
     reentry = load_bundle(bundle, load_task_library(), load_basin_config()).reentry
-    assert set(reentry) == set(before) and reentry["corn"].targets.targets["open"].n_demonstrations == 1
+    assert set(reentry) == set(before) and reentry["corn"].targets.targets["open"].n_demonstrations == 3
 
 
 def test_bundle_tasks_refuses_a_task_the_dataset_lacks_and_changes_nothing(tmp_path, one_corn_demo):
@@ -75,3 +77,32 @@ def test_bundle_tasks_refuses_a_task_the_dataset_lacks_and_changes_nothing(tmp_p
         with pytest.raises(SystemExit):
             main([str(bundle), "--dataset", str(one_corn_demo), "--gain-profile", "parallel", "--tasks", tasks])
     assert (bundle / "reentry" / "targets.yaml").read_bytes() == targets
+
+
+def test_bundle_retarget_remakes_the_committed_targets_and_refuses_a_bimodal_task(tmp_path, capsys):
+    """--retarget on a copy of a committed bundle gives its committed targets.yaml again (T* is a
+    function of the shipped M_B); after turning half of corn's demonstrations by a quarter turn
+    about the approach axis (two orientation modes the half-turn symmetry does not merge), corn
+    is refused by name and nothing is written."""
+    from causeway_core.bundle import main
+    from causeway_core.geometry import so3_exp
+
+    bundle = tmp_path / "parallel"
+    shutil.copytree(REPO_ROOT / "checkpoints" / "sim" / "parallel", bundle)
+    committed = yaml.safe_load((bundle / "reentry" / "targets.yaml").read_text())
+    assert main([str(bundle), "--retarget"]) == 0
+    assert _same(yaml.safe_load((bundle / "reentry" / "targets.yaml").read_text()), committed)
+    assert "corn open: T* = corn +" in capsys.readouterr().out
+
+    sets = _sets(bundle / "reentry")
+    episodes = sets["corn/open/source"][:, 0]
+    turned = np.isin(episodes, np.unique(episodes)[::2])
+    quarter = so3_exp([0.0, 0.0, np.pi / 2])
+    sets["corn/open/rotation"][turned] = sets["corn/open/rotation"][turned] @ quarter
+    np.savez_compressed(bundle / "reentry" / "demonstrated_sets.npz", **sets)
+    before = (bundle / "reentry" / "targets.yaml").read_bytes()
+    with pytest.raises(SystemExit) as e:
+        main([str(bundle), "--retarget"])
+    assert e.value.code == 2
+    assert "refused: task 'corn' (open phase)" in capsys.readouterr().err
+    assert (bundle / "reentry" / "targets.yaml").read_bytes() == before

@@ -95,7 +95,7 @@ def dev_contexts(tmp_path_factory):
     config = dataclasses.replace(load_eval_config(), render=RenderConfig(size=32))
     out = {}
     for head in ("parallel", "flow"):
-        bundle = make_dev_bundle(root / head, head=head, init_indices=range(1), image_size=32)
+        bundle = make_dev_bundle(root / head, head=head, init_indices=range(3), image_size=32)
         out[head] = get_context(ContextSpec(bundle=str(bundle), label=head, config=config))
     return out
 
