@@ -210,6 +210,10 @@ class SimWorld:
     def arm_q(self) -> np.ndarray:
         return self.data.qpos[self._arm_qadr].copy()
 
+    def arm_qvel(self) -> np.ndarray:
+        """Measured arm joint velocities (joint1..6, rad/s)."""
+        return self.data.qvel[self._arm_dadr].copy()
+
     def gripper_closure(self) -> float:
         return float(np.clip(self.data.qpos[self._grip_qadr] / GRIPPER_CLOSED_RAD, 0.0, 1.0))
 

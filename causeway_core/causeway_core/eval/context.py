@@ -44,11 +44,45 @@ class EvalContext:
     schedule_config: Any
     basin_config: Any
     dev_untrained: bool
+    state_normaliser: Any = None  # (mean, std) of observation.state, eval.handoff.state_normaliser
+    provenance: dict = dataclasses.field(default_factory=dict)  # bundle_digest, code_digest, target_rule
     notes: tuple[str, ...] = ()
 
     @property
     def config(self) -> EvalConfig:
         return self.spec.config
+
+
+#: What a bundle's digest covers (those present): the weights, their configs, T*, M_B, the gains.
+BUNDLE_FILES = ("config.json", "model.safetensors", "causeway.yaml", "reentry/targets.yaml",
+                "reentry/demonstrated_sets.npz")
+
+
+def _digest(paths) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        h.update(str(path.name).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+def bundle_digest(bundle: str | Path) -> str:
+    """Digest of the bundle's files that decide its behaviour (:data:`BUNDLE_FILES`)."""
+    root = Path(bundle)
+    return _digest(root / f for f in BUNDLE_FILES if (root / f).is_file())
+
+
+def code_digest() -> str:
+    """Digest of the code and configuration a trial runs: every ``.py`` of causeway_core and
+    sim_bridge and every YAML of hardware_config/config (works in a copied tree without git)."""
+    from causeway_core.paths import REPO_ROOT
+
+    files = sorted([*(REPO_ROOT / "causeway_core" / "causeway_core").rglob("*.py"),
+                    *(REPO_ROOT / "sim_bridge" / "sim_bridge").rglob("*.py"),
+                    *(REPO_ROOT / "hardware_config" / "config").glob("*.yaml")])
+    return _digest(f for f in files if "__pycache__" not in f.parts)
 
 
 def load_policy_bundle(path: str | Path, library, basin_config, device: str, gain_profile: str | None):
@@ -64,6 +98,7 @@ def build_context(spec: ContextSpec) -> EvalContext:
     from causeway_core.bundle import resolve_n_action_steps
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.eval.demos import is_dev_bundle
+    from causeway_core.eval.handoff import state_normaliser
     from causeway_core.tasks import load_task_library
     from sim_bridge.world import SimWorld
 
@@ -80,7 +115,11 @@ def build_context(spec: ContextSpec) -> EvalContext:
                        reentry=bundle.reentry, gains=bundle.gains, gain_profile=bundle.gain_profile,
                        n_action_steps=resolve_n_action_steps(spec.config.protocol.n_action_steps, bundle),
                        schedule_config=schedule_config, basin_config=basin_config,
-                       dev_untrained=is_dev_bundle(spec.bundle), notes=tuple(notes))
+                       dev_untrained=is_dev_bundle(spec.bundle), state_normaliser=state_normaliser(spec.bundle),
+                       provenance={"bundle_digest": bundle_digest(spec.bundle), "code_digest": code_digest(),
+                                   "target_rule": sorted({t.rule for e in bundle.reentry.values()
+                                                          for t in e.targets.targets.values()})},
+                       notes=tuple(notes))
 
 
 _CACHE: dict[ContextSpec, EvalContext] = {}

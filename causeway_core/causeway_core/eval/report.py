@@ -17,6 +17,13 @@ cell prints its 95 % Wilson interval and n. Cross-object pairs form the main tab
 pairs (o_A = o_B: plate ↔ shelf, H4) a separate one. Plots: per-target success (causeway vs bare,
 pooled over sources, timings, states, rollouts), escape map with |F(s)|, tolerance curves, gate
 curves. A report of a development bundle (untrained policy) is stamped as such.
+
+Handoff states (:mod:`causeway_core.eval.handoff`): per policy × method, the state the policy
+was handed, completed vs failed trials (table of medians and a strip plot per component).
+
+Provenance: which bundle, code version and T* rule each label's trials ran; a file in which one
+label's trials come from different ones is refused unless ``--allow-mixed`` (then the report
+says so), so no table pools them silently.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from causeway_core.eval.config import METHODS, TIMINGS
+from causeway_core.eval.handoff import handoff_groups, handoff_markdown, handoff_plot
 from causeway_core.eval.trials import ResultsFile
 
 Z95 = 1.959963984540054
@@ -385,7 +393,43 @@ def gate_plot(records: list[dict], path: Path, stamp: str) -> bool:
     return True
 
 
-def build_report(results: str | Path, out_dir: str | Path, command: str = "") -> Path:
+PROVENANCE_KEYS = ("bundle_digest", "code_digest", "target_rule")
+
+
+def provenance_rows(records: list[dict]) -> list[dict]:
+    """Trials per (policy label, bundle digest, code digest, T* rule); "unrecorded" for records
+    made before trials carried their provenance."""
+    counts: dict[tuple, int] = defaultdict(int)
+    for r in records:
+        res = r["result"]
+        key = (r["spec"]["policy"], *("/".join(res[k]) if isinstance(res.get(k), list) else str(res.get(k, "unrecorded"))
+                                      for k in PROVENANCE_KEYS))
+        counts[key] += 1
+    return [{"policy": k[0], **dict(zip(PROVENANCE_KEYS, k[1:])), "trials": n} for k, n in sorted(counts.items())]
+
+
+def mixed_labels(rows: list[dict]) -> list[str]:
+    """Policy labels whose trials come from more than one bundle, code version or T* rule."""
+    seen: dict[str, set] = defaultdict(set)
+    for r in rows:
+        seen[r["policy"]].add(tuple(r[k] for k in PROVENANCE_KEYS))
+    return sorted(p for p, versions in seen.items() if len(versions) > 1)
+
+
+def provenance_markdown(rows: list[dict], mixed: list[str]) -> str:
+    lines = ["### Provenance\n\n",
+             "Which bundle (digest of its weights, configs, T* and M_B), code (digest of causeway_core, "
+             "sim_bridge and hardware_config/config) and T* rule each label's trials ran.\n\n",
+             "| policy | bundle | code | T* rule | trials |\n|---|---|---|---|---|\n"]
+    lines += [f"| {r['policy']} | {r['bundle_digest']} | {r['code_digest']} | {r['target_rule']} | {r['trials']} |\n"
+              for r in rows]
+    if mixed:
+        lines.append(f"\n**Mixed versions** under {', '.join(mixed)} (report made with --allow-mixed): their tables "
+                     "pool trials of different bundles or code.\n")
+    return "".join(lines)
+
+
+def build_report(results: str | Path, out_dir: str | Path, command: str = "", allow_mixed: bool = False) -> Path:
     from causeway_core.eval.config import load_eval_config
     from causeway_core.tasks import load_task_library as tasks
 
@@ -395,6 +439,12 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
     records = ResultsFile(results).latest()
     if not records:
         raise SystemExit(f"{results}: no trial records")
+    provenance = provenance_rows(records)
+    mixed = mixed_labels(provenance)
+    if mixed and not allow_mixed:
+        raise SystemExit(f"{results}: the trials of {', '.join(mixed)} come from more than one bundle, code version "
+                         "or T* rule (see each record's bundle_digest / code_digest / target_rule); split the file, "
+                         "or pass --allow-mixed to pool them with a warning in the report")
     dev = any(r["result"].get("dev_untrained") for r in records)
     errors = sum(1 for r in records if "error" in r["result"])
     stamp = " — UNTRAINED dev policy: NOT RESULTS" if dev else ""
@@ -415,6 +465,7 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
             m = json.loads(line)
             where = m["backend"] if m["backend"] == "serial" else f"{m['backend']} x{m['workers']}"
             md.append(f"- `{m['command']}` (git {str(m.get('git_commit'))[:10]}, {where}, {m.get('device', 'cpu')})\n")
+    md.append("\n" + provenance_markdown(provenance, mixed))
     scratch = scratch_counts(records)
     if scratch:
         md.append("\n" + scratch_markdown(scratch, list(library)))
@@ -438,6 +489,11 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "") ->
         elif any(r["spec"]["kind"] == "switch" for r in records):
             md.append(f"\n### {title}\n\nNo trials of these pairs in this file.\n")
     figs = []
+    handoffs = handoff_groups(records)
+    if handoffs:
+        md.append("\n" + handoff_markdown(handoffs))
+        if handoff_plot(handoffs, out / f"{name}_handoff.png", stamp):
+            figs.append(f"{name}_handoff.png")
     if per_target_plot(records, out / f"{name}_per_target.png", stamp):
         figs.append(f"{name}_per_target.png")
     threshold = load_eval_config().diagnostics.escape_threshold
@@ -475,9 +531,11 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", help="JSONL results file written by causeway eval")
     ap.add_argument("--out", default=None, help="output folder (default: beside the results file)")
+    ap.add_argument("--allow-mixed", action="store_true",
+                    help="pool trials of one label made with different bundles or code (the report says so)")
     args = ap.parse_args(argv)
     out = args.out or str(Path(args.results).parent)
-    path = build_report(args.results, out, "causeway report " + " ".join(argv))
+    path = build_report(args.results, out, "causeway report " + " ".join(argv), allow_mixed=args.allow_mixed)
     print(f"wrote {path}")
     return 0
 

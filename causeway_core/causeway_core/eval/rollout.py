@@ -54,7 +54,9 @@ from causeway_core.eval.methods import (
     object_positions,
     place_at_target,
 )
+from causeway_core.eval.handoff import handoff_state
 from causeway_core.eval.trials import TrialSpec
+from causeway_core.state import OPEN_PHASE
 
 
 def seed_everything(seed: int) -> None:
@@ -123,6 +125,7 @@ class Driver:
         self.stats = Counter()
         self.write_norms: list[float] = []
         self.phases: list[str] = []
+        self.on_decision = None  # called with each schedule decision, before that step's action
 
     def replan_now(self) -> None:
         self.chunk = None
@@ -135,6 +138,8 @@ class Driver:
         decision = self.controller.observe(ro)
         if decision is not None:
             self.phases.append(decision.phase.value)
+            if self.on_decision is not None:
+                self.on_decision(decision)
         if need_plan:
             from causeway_core.controller import PlanError
 
@@ -177,6 +182,7 @@ class ReachMonitor:
         self.open, self.closed = OPEN_PHASE, CLOSED_PHASE
         self.previous_closure: float | None = None
         self.reached_step: int | None = None
+        self.phase = OPEN_PHASE  # gripper phase of the T* measured against at the last update
 
     def update(self, world_obs: dict, command: float, step: int) -> bool:
         from causeway_core.state import gripper_state
@@ -189,6 +195,7 @@ class ReachMonitor:
         self.previous_closure = float(world_obs["gripper"])
         holds_ob = g.holding and g.held_object == self.task.manipulated_object
         phase = self.closed if (self.task.has_grasp and holds_ob and self.closed in self.targets.targets) else self.open
+        self.phase = phase
         p_star, R_star = self.targets[phase].world_pose(objs)
         inside = in_neighbourhood(p, R, p_star, R_star, self.ctx.schedule_config.neighbourhood)
         if inside and self.reached_step is None:
@@ -263,7 +270,7 @@ def _provenance(ctx, t0: float) -> dict[str, Any]:
     import torch
 
     return {"dev_untrained": bool(ctx.dev_untrained), "torch_threads": int(torch.get_num_threads()),
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t0, **ctx.provenance}
 
 
 def run_scratch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
@@ -293,6 +300,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     cfg = ctx.config.protocol
     world, lib = ctx.world, ctx.library
     driver_a = start_bare(spec, ctx, spec.source)
+    initial_objects = object_positions(world)
     switch_at = None if spec.timing == "done" else int(spec.timing)
     limit = cfg.source_horizon if switch_at is None else switch_at
     step = 0
@@ -316,11 +324,17 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     success = world.success(spec.target)
     last_cmd = float(driver_a.last_action[6])
 
+    records: dict[str, Any] = {}
+
+    def record(at: str, phase: str) -> None:
+        records.setdefault("handoff_state", handoff_state(ctx, world, spec.target, phase, initial_objects, t_after, at))
+
     if spec.method == "placement":
         reference = place_at_target(ctx, world, spec.target)
         controller.observe(robot_observation(world.observe(render=False)))
-        controller.joint_target(world.arm_q(), np.zeros(7))
-        last_cmd = 0.0
+        last_cmd = float(reference["gripper_closure"])
+        controller.joint_target(world.arm_q(), np.r_[np.zeros(6), last_cmd])
+        record("handoff", OPEN_PHASE)
     elif spec.method in ("servo_single", "servo_wrist_first"):
         servo = ServoReference(ctx, spec.target, wrist_first=spec.method == "servo_wrist_first")
         servo.start(world)
@@ -335,6 +349,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
             success = world.success(spec.target)
         reference = {"servo_steps": servo.steps, "servo_end": servo.done_reason or "horizon/success",
                      "target_phase": servo.target_phase}
+        record("handoff", servo.target_phase)
         wobs = world.observe(render=False)
         controller.observe(robot_observation(wobs))
         controller.joint_target(world.arm_q(), np.r_[np.zeros(6), last_cmd])
@@ -342,6 +357,12 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     # B's driver goes on with A's image history, unless placement teleported the arm (no step passed)
     camera = None if spec.method == "placement" else driver_a.camera
     driver_b = Driver(ctx, controller, camera=camera)
+
+    def on_decision(decision) -> None:  # the state the write hands to the policy (eval.handoff)
+        if decision.phase.value == "handoff":
+            record("handoff", reach.phase)
+
+    driver_b.on_decision = on_decision
     handoff_step = None
     while t_after < cfg.target_horizon and not success:
         wobs, decision = driver_b.step()
@@ -350,6 +371,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         reach.update(wobs, float(driver_b.last_action[6]), t_after)
         t_after += 1
         success = world.success(spec.target)
+    record("end", reach.phase)
     stats = driver_a.stats + driver_b.stats
     return {
         "success": bool(success),
@@ -364,6 +386,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         "phase_trace": phase_trace(driver_b.phases),
         "handoff_step": handoff_step,
         **_plan_stats(stats, driver_b.write_norms),
+        **records,
         "reference": reference,
         **summary,
         **_provenance(ctx, t0),

@@ -66,7 +66,8 @@ def base_ctx():
     world = SimWorld(render=True)
     world.cameras = {n: dataclasses.replace(c, width=16, height=16) for n, c in world.cameras.items()}
     demos = [r.demo for r in expert_rollouts(world, list(library), [0], [100])]
-    reentry = ReentryLibrary.from_demonstrations(demos, library, basin, schedule)
+    one_demo = dataclasses.replace(schedule, target_rule=dataclasses.replace(schedule.target_rule, min_demonstrations=1))
+    reentry = ReentryLibrary.from_demonstrations(demos, library, basin, one_demo)  # one demo per task
     return EvalContext(spec=ContextSpec("(none)", "test", load_eval_config()), world=world, kinematics=world.kin,
                        library=library, policy=None, reentry=reentry, gains=load_gain_profile("flow"),
                        gain_profile="flow", n_action_steps=8, schedule_config=schedule, basin_config=basin,
@@ -187,3 +188,25 @@ def test_phase_trace_lists_each_change_of_phase_with_its_first_step():
     phases = ["release", "release", "prepoint", "release", "prepoint", "prepoint", "approach"]
     assert phase_trace(phases) == [[0, "release"], [2, "prepoint"], [3, "release"], [4, "prepoint"], [6, "approach"]]
     assert phase_trace([]) == []
+
+
+def test_switch_trials_record_the_state_they_hand_to_the_policy(base_ctx):
+    """Placement into the button hands over at T* in T*'s own gripper state (the button demos
+    travel closed), at rest, with the whole horizon left; a bare switch that never hands off
+    records the end state; every component of eval.handoff is there."""
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+
+    ctx = _ctx(base_ctx, StillPolicy(), target_horizon=6)
+    t_star = ctx.reentry["button"].targets["open"]
+    assert t_star.gripper_label == "closed_empty" and t_star.gripper_closure == 1.0
+    placed = run_trial(TrialSpec("switch", "test", "placement", "plate", "button", "30", 0, 0), ctx)["handoff_state"]
+    assert placed["at"] == "handoff" and placed["step"] == 0 and placed["steps_left"] == 6
+    assert placed["position_error_mm"] < 1.0 and placed["approach_error_deg"] < 0.5 and abs(placed["roll_rad"]) < 0.01
+    assert placed["gripper_closure"] == pytest.approx(t_star.gripper_closure, abs=0.05)
+    assert placed["tcp_speed_mps"] == 0.0 and placed["max_joint_speed_radps"] == 0.0
+    assert placed["state_z"] is None and placed["max_abs_state_z"] is None  # no normaliser in this context
+    assert set(placed["object_displacement_m"]) == set(ctx.world.object_poses())
+    end = run_trial(TrialSpec("switch", "test", "bare", "plate", "button", "30", 0, 0), ctx)["handoff_state"]
+    assert end["at"] == "end" and end["step"] == 6 and end["steps_left"] == 0
+    assert end["position_error_mm"] > 30.0  # the still arm never got near T*
