@@ -19,7 +19,8 @@ session (``causeway replay BAG``) draws the same noise, and ``causeway replay BA
 re-decodes the same chunks offline. A seed from the observation stamp would not do: which
 /joint_states sample the inference thread sees is a race.
 
-Holding (empty trajectory: ros2_control's JointTrajectoryController stops and holds) happens on
+Holding (a one-point trajectory to the last measured joints, reached in one control period:
+Jazzy's JointTrajectoryController discards an empty trajectory) happens on
 stale joint states or images, on a non-finite chunk, when the chunk runs out, and between
 ``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
 cause.
@@ -284,8 +285,13 @@ class PolicyNode(Node):
         )
 
     def _hold(self, cause: str, detail: str) -> None:
+        """Stop at the last measured joints (a one-point trajectory: JTC discards empty ones), once
+        per cause; before any /joint_states nothing was commanded, so nothing is sent."""
         if self._holding_reason != cause:
-            self.arm_pub.publish(conv.hold_trajectory(conv.ARM_JOINTS))
+            with self._lock:
+                joint = self._joint
+            if joint is not None:
+                self.arm_pub.publish(conv.hold_trajectory(joint[0], self.dt))
             self._holding_reason = cause
         self.rejections.record(cause, detail)
 

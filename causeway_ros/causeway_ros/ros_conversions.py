@@ -67,8 +67,11 @@ def gripper_trajectory(closure: float, seconds: float) -> JointTrajectory:
     return msg
 
 
-def hold_trajectory(joint_names) -> JointTrajectory:
-    """An empty trajectory: ros2_control's JointTrajectoryController stops and holds position."""
-    msg = JointTrajectory()
-    msg.joint_names = list(joint_names)
-    return msg
+def hold_trajectory(q_measured, seconds: float) -> JointTrajectory:
+    """Stop and hold: a one-point arm trajectory to the measured joints (rad), reached ``seconds``
+    from now. Jazzy's JointTrajectoryController discards an empty trajectory ("Empty trajectory
+    received."), so holding is a trajectory that ends where the arm is."""
+    q = np.asarray(q_measured, dtype=float).reshape(-1)
+    if q.shape != (len(ARM_JOINTS),) or not np.all(np.isfinite(q)):
+        raise ValueError(f"hold needs {len(ARM_JOINTS)} finite measured joint positions, got {q_measured}")
+    return arm_trajectory(q, seconds)

@@ -10,8 +10,10 @@ gripper (``set_gripper_position`` in pulses: drive_joint 0 rad → 850 open, 0.8
 at ``gripper_rate_hz`` and only on change, and publishes ``/joint_states`` (sensor-data QoS)
 from ``get_servo_angle`` / ``get_gripper_position`` at ``joint_state_rate_hz``.
 
-Stops: empty trajectory → hold (stop streaming; the arm stays at its last servo target); no
-trajectory for ``stale_command_ms`` while moving → hold; a non-zero SDK return code, an SDK
+Trajectories follow JointTrajectoryController's rules (:mod:`causeway_core.jtc`): an empty, partial
+or otherwise invalid trajectory is rejected and the motion in progress continues; holding is a
+one-point trajectory at the measured joints. Stops: no trajectory for ``stale_command_ms`` while
+moving → hold (stop streaming; the arm stays at its last servo target); a non-zero SDK return code, an SDK
 exception or a controller error → ``set_state(4)`` and no more motion until restarted. Targets never
 leave the joint limits (robot.yaml minus safety.yaml's margin) nor exceed
 ``max_joint_velocity_rad_s / servo_rate_hz`` per tick (safety.yaml). SIGINT/SIGTERM: streaming stops,
@@ -86,12 +88,20 @@ def yaml_defaults(path=None) -> dict[str, Any]:
     return params
 
 
-def trajectory_points(msg: JointTrajectory) -> list[tuple[list[float], float]]:
-    """(positions, time_from_start in s) per point; ``header.stamp`` is ignored: times count from receipt."""
+def trajectory_points(msg: JointTrajectory) -> list[tuple[list[float], float, list[float]]]:
+    """(positions, time_from_start in s, velocities) per point."""
     return [
-        (list(pt.positions), float(pt.time_from_start.sec) + 1e-9 * float(pt.time_from_start.nanosec))
+        (list(pt.positions), float(pt.time_from_start.sec) + 1e-9 * float(pt.time_from_start.nanosec),
+         list(pt.velocities))
         for pt in msg.points
     ]
+
+
+def start_time_on(msg: JointTrajectory, ros_now_s: float, local_now: float) -> float | None:
+    """The message's header.stamp on the driver's clock (``local_now`` ↔ ``ros_now_s``); None for a
+    zero stamp (JTC: start at receipt)."""
+    stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+    return None if stamp == 0.0 else local_now + (stamp - ros_now_s)
 
 
 class XArmDriverNode(Node):
@@ -173,10 +183,15 @@ class XArmDriverNode(Node):
     # ------------------------------------------------------------------ ROS inputs
 
     def _on_arm(self, msg: JointTrajectory) -> None:
-        self.core.on_arm_trajectory(list(msg.joint_names), trajectory_points(msg), time.monotonic())
+        now = time.monotonic()
+        self.core.on_arm_trajectory(list(msg.joint_names), trajectory_points(msg), now, self._start_time(msg, now))
 
     def _on_gripper(self, msg: JointTrajectory) -> None:
-        self.core.on_gripper_trajectory(list(msg.joint_names), trajectory_points(msg), time.monotonic())
+        now = time.monotonic()
+        self.core.on_gripper_trajectory(list(msg.joint_names), trajectory_points(msg), now, self._start_time(msg, now))
+
+    def _start_time(self, msg: JointTrajectory, now: float) -> float | None:
+        return start_time_on(msg, self.get_clock().now().nanoseconds * 1e-9, now)
 
     # ------------------------------------------------------------------ threads
 

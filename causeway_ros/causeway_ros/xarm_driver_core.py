@@ -4,11 +4,14 @@ topics as xarm_ros2's ros2_control controllers, for robots without xarm_ros2).
 
 Pieces, each usable and testable alone:
 
-* :class:`TrajectoryChannel` — one controller's JointTrajectoryController (JTC) semantics: a
-  trajectory's ``time_from_start`` is measured from its receipt; positions are interpolated
-  linearly between points (JTC with positions only), starting from the channel's current
-  setpoint; a newer trajectory replaces the old one; an empty trajectory (no points) means stop and
-  hold; a motion still in progress (its last point not yet reached, by time or — under the step
+* :class:`TrajectoryChannel` — one controller's JointTrajectoryController (JTC) semantics: JTC's
+  acceptance rules (:mod:`causeway_core.jtc`: all the controller's joints, at least one point —
+  an empty trajectory is rejected as Jazzy's JTC does —, strictly increasing times, ...) plus the
+  joint limits, and a rejected message changes nothing (the motion in progress continues); a
+  trajectory's ``time_from_start`` counts from its ``header.stamp``, or from its receipt when the
+  stamp is 0; positions are interpolated linearly between points (JTC with positions only),
+  starting from the channel's current setpoint; a newer trajectory replaces the old one; holding is
+  a one-point trajectory at the measured joints; a motion still in progress (its last point not yet reached, by time or — under the step
   limit — by the arm) with no new trajectory for ``stale_command_s`` is abandoned (hold): the
   producer died or stalled. So ``stale_command_s`` must exceed the producer's period (policy_node:
   0.1 s) and bounds how long one unrefreshed trajectory may run.
@@ -40,6 +43,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+
+from causeway_core.jtc import TrajectoryRejected, validate
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 GRIPPER_JOINT = "drive_joint"
@@ -135,40 +140,37 @@ class JointLimits:
 # ---------------------------------------------------------------------------------------- JTC
 
 
-class TrajectoryRejected(ValueError):
-    """A trajectory message that cannot be followed (names, sizes, times or values)."""
-
-
 @dataclass
 class _ActiveTrajectory:
-    t_receipt: float
-    knot_times: np.ndarray  # (K,) s from receipt, strictly increasing, knot_times[0] == 0
-    knot_positions: np.ndarray  # (K, n)
+    knot_times: np.ndarray  # (K,) absolute [s], strictly increasing: [the receipt,] when each point is due
+    knot_positions: np.ndarray  # (K, n): [the setpoint at receipt,] the points
 
     @property
     def t_end(self) -> float:
-        return self.t_receipt + float(self.knot_times[-1])
+        return float(self.knot_times[-1])
 
     def sample(self, now: float) -> np.ndarray:
-        s = now - self.t_receipt
         times, pos = self.knot_times, self.knot_positions
-        if s <= times[0]:
-            return pos[0].copy()
-        if s >= times[-1]:
+        if now >= times[-1]:
             return pos[-1].copy()
-        i = int(np.searchsorted(times, s, side="right")) - 1
-        w = (s - times[i]) / (times[i + 1] - times[i])
-        return (1.0 - w) * pos[i] + w * pos[i + 1]
+        i = int(np.searchsorted(times, now, side="right"))  # the next knot due
+        if i == 0:
+            return pos[0].copy()
+        w = (now - times[i - 1]) / (times[i] - times[i - 1])
+        return (1.0 - w) * pos[i - 1] + w * pos[i]
 
 
 class TrajectoryChannel:
     """JointTrajectoryController semantics for one set of joints (positions only, linear interpolation).
 
-    ``accept`` takes a trajectory (joint names in any order, points as (positions, time_from_start))
-    received at ``now``; the motion starts from ``start`` (the current setpoint) and reaches point k
-    at ``now + time_from_start[k]``. ``sample(now)`` is the setpoint at ``now``, or ``None`` while
-    holding. ``hold_reason`` says why it holds ("empty_trajectory", "stale_commands",
-    "rejected_trajectory", "idle" before the first trajectory).
+    ``accept`` takes a trajectory (joint names in any order, points as (positions, time_from_start)
+    or (positions, time_from_start, velocities)) received at ``now``, checked by JTC's rules
+    (:mod:`causeway_core.jtc`) and the joint limits. Point k is due at ``start_time +
+    time_from_start[k]`` (``start_time``: the message's non-zero header.stamp on this clock; None =
+    the receipt); the motion runs from ``start`` (the current setpoint) at receipt. A rejected
+    message raises TrajectoryRejected and changes nothing: the motion in progress continues (JTC).
+    ``sample(now)`` is the setpoint at ``now``, or ``None`` while holding. ``hold_reason`` says why it
+    holds ("stale_commands", "idle" before the first trajectory and after the last point, "fault", ...).
     """
 
     def __init__(self, joint_names: Sequence[str], lower=None, upper=None, stale_command_s: float = 0.5):
@@ -183,7 +185,7 @@ class TrajectoryChannel:
         self.stale_command_s = float(stale_command_s)
         self._active: _ActiveTrajectory | None = None
         self.hold_reason: str | None = "idle"
-        self.last_receipt: float | None = None
+        self.last_receipt: float | None = None  # of the last accepted trajectory
 
     @property
     def active(self) -> bool:
@@ -193,54 +195,30 @@ class TrajectoryChannel:
         self._active = None
         self.hold_reason = reason
 
-    def accept(self, joint_names: Sequence[str], points: Sequence[tuple[Sequence[float], float]],
-               now: float, start: Sequence[float]) -> None:
-        """Replace the current trajectory (or hold on an empty one). Raises TrajectoryRejected (and holds)."""
+    def accept(self, joint_names: Sequence[str], points: Sequence[tuple], now: float, start: Sequence[float],
+               start_time: float | None = None) -> None:
+        """Replace the current trajectory. Raises TrajectoryRejected (the current one continues)."""
+        start = np.asarray(start, dtype=float).reshape(-1)
+        if start.shape != (len(self.joint_names),) or not np.all(np.isfinite(start)):
+            raise ValueError(f"start setpoint must be {len(self.joint_names)} finite values")
+        traj = validate(self.joint_names, joint_names, [float(p[1]) for p in points], [list(p[0]) for p in points],
+                        now=now, start_time=start_time,
+                        velocities=[list(p[2]) if len(p) > 2 else [] for p in points])
+        for k, ordered in enumerate(traj.positions):
+            bad = np.flatnonzero((ordered < self.lower) | (ordered > self.upper))
+            if bad.size:
+                j = int(bad[0])
+                raise TrajectoryRejected(
+                    f"point {k}: {self.joint_names[j]} = {ordered[j]:.4f} rad outside "
+                    f"[{self.lower[j]:.4f}, {self.upper[j]:.4f}] (limits minus margin)"
+                )
+        due = (now if start_time is None else start_time) + traj.times
         self.last_receipt = now
-        if len(points) == 0:
-            self.hold("empty_trajectory")
-            return
-        try:
-            order = self._order(joint_names)
-            times, positions = [0.0], [np.asarray(start, dtype=float).reshape(-1)]
-            if positions[0].shape != (len(self.joint_names),) or not np.all(np.isfinite(positions[0])):
-                raise ValueError(f"start setpoint must be {len(self.joint_names)} finite values")
-            for k, (pos, t) in enumerate(points):
-                pos = np.asarray(pos, dtype=float).reshape(-1)
-                if pos.shape != (len(order),):
-                    raise TrajectoryRejected(f"point {k} has {pos.size} positions for {len(order)} joint names")
-                if not np.all(np.isfinite(pos)):
-                    raise TrajectoryRejected(f"point {k} has non-finite positions {pos.tolist()}")
-                if not (math.isfinite(t) and t >= 0):
-                    raise TrajectoryRejected(f"point {k} time_from_start {t} must be finite and >= 0")
-                if t <= times[-1] and not (k == 0 and t == 0.0):
-                    raise TrajectoryRejected(f"time_from_start must increase strictly (point {k}: {t} s)")
-                ordered = pos[order]
-                bad = np.flatnonzero((ordered < self.lower) | (ordered > self.upper))
-                if bad.size:
-                    j = int(bad[0])
-                    raise TrajectoryRejected(
-                        f"point {k}: {self.joint_names[j]} = {ordered[j]:.4f} rad outside "
-                        f"[{self.lower[j]:.4f}, {self.upper[j]:.4f}] (limits minus margin)"
-                    )
-                if k == 0 and t == 0.0:
-                    positions[0] = ordered  # first point at t=0: that is the setpoint now
-                else:
-                    times.append(float(t))
-                    positions.append(ordered)
-        except TrajectoryRejected:
-            self.hold("rejected_trajectory")
-            raise
-        self._active = _ActiveTrajectory(now, np.array(times), np.stack(positions))
+        if due[0] > now:  # from the setpoint at receipt to the first point, then point to point
+            self._active = _ActiveTrajectory(np.concatenate([[now], due]), np.vstack([start, traj.positions]))
+        else:  # the first point is already due: follow the points on their own times (JTC)
+            self._active = _ActiveTrajectory(due, traj.positions)
         self.hold_reason = None
-
-    def _order(self, joint_names: Sequence[str]) -> np.ndarray:
-        names = list(joint_names)
-        if len(set(names)) != len(names):
-            raise TrajectoryRejected(f"duplicate joint names {names}")
-        if set(names) != set(self.joint_names):
-            raise TrajectoryRejected(f"joint names {names} must be exactly {list(self.joint_names)}")
-        return np.array([names.index(j) for j in self.joint_names])
 
     def sample(self, now: float) -> np.ndarray | None:
         """Setpoint at ``now`` (None while holding); abandons a running trajectory gone stale."""
@@ -280,9 +258,9 @@ class ArmServoStreamer:
             raise ValueError(f"initial joint positions must be 6 finite values, got {q0}")
         self.setpoint = q0.copy()  # last target streamed (or the measured start)
 
-    def on_trajectory(self, joint_names, points, now: float) -> None:
-        """Hand a received arm trajectory to the JTC channel (raises TrajectoryRejected → hold)."""
-        self.channel.accept(joint_names, points, now, start=self.setpoint)
+    def on_trajectory(self, joint_names, points, now: float, start_time: float | None = None) -> None:
+        """Hand a received arm trajectory to the JTC channel (raises TrajectoryRejected: nothing changes)."""
+        self.channel.accept(joint_names, points, now, start=self.setpoint, start_time=start_time)
 
     def tick(self, now: float) -> ServoCommand | None:
         """The next servo target, or None: hold (stop streaming; the arm stays at its last target)."""
@@ -314,8 +292,8 @@ class ArmServoStreamer:
 class GripperCommander:
     """Gripper targets (SDK pulses) at the gripper rate, sent only when they change by the deadband.
 
-    JTC semantics on drive_joint; an empty (or stale) trajectory holds the gripper where it is
-    measured, by commanding that position once.
+    JTC semantics on drive_joint; a trajectory gone stale holds the gripper where it is measured,
+    by commanding that position once.
     """
 
     def __init__(self, stale_command_s: float, deadband_pulse: float):
@@ -327,10 +305,13 @@ class GripperCommander:
         self.last_sent_pulse: float | None = None
         self._hold_sent_for: str | None = None
 
-    def on_trajectory(self, joint_names, points, now: float, measured_drive_joint: float | None) -> None:
+    def on_trajectory(self, joint_names, points, now: float, measured_drive_joint: float | None,
+                      start_time: float | None = None) -> None:
+        start = self.setpoint
         if measured_drive_joint is not None and not self.channel.active:
-            self.setpoint = np.array([measured_drive_joint])
-        self.channel.accept(joint_names, points, now, start=self.setpoint)
+            start = np.array([measured_drive_joint])
+        self.channel.accept(joint_names, points, now, start=start, start_time=start_time)
+        self.setpoint = start
         self._hold_sent_for = None
 
     def tick(self, now: float, measured_pulse: float | None) -> float | None:
@@ -338,7 +319,7 @@ class GripperCommander:
         desired = self.channel.sample(now)
         if desired is None:
             reason = self.channel.hold_reason
-            if reason in ("empty_trajectory", "stale_commands", "rejected_trajectory") and measured_pulse is not None \
+            if reason == "stale_commands" and measured_pulse is not None \
                     and self._hold_sent_for != reason:
                 self._hold_sent_for = reason
                 if self.last_sent_pulse is not None and abs(self.last_sent_pulse - measured_pulse) > self.deadband_pulse:
@@ -542,33 +523,36 @@ class XArmDriverCore:
 
     # ------------------------------------------------------------------ commands in
 
-    def on_arm_trajectory(self, joint_names, points, now: float | None = None) -> str:
-        """Accept an arm JointTrajectory; returns "accepted", "hold" or "rejected: …" (logged once per cause)."""
+    def on_arm_trajectory(self, joint_names, points, now: float | None = None, start_time: float | None = None) -> str:
+        """Accept an arm JointTrajectory; returns "accepted" or "rejected: …" (logged once per cause;
+        the motion in progress continues)."""
         now = self.clock() if now is None else now
         with self._lock:
             if self.fault is not None or self.arm is None:
                 return "ignored: " + ("faulted" if self.fault else "not started")
             try:
-                self.arm.on_trajectory(joint_names, points, now)
+                self.arm.on_trajectory(joint_names, points, now, start_time)
             except TrajectoryRejected as exc:
                 self.rejected_trajectories += 1
-                self._once(f"arm_reject:{str(exc).split(':')[0]}", "warn", f"arm trajectory rejected, holding: {exc}")
+                self._once(f"arm_reject:{str(exc)[:24]}", "warn",
+                           f"arm trajectory rejected (the motion in progress continues): {exc}")
                 return f"rejected: {exc}"
-            return "hold" if not points else "accepted"
+            return "accepted"
 
-    def on_gripper_trajectory(self, joint_names, points, now: float | None = None) -> str:
+    def on_gripper_trajectory(self, joint_names, points, now: float | None = None,
+                              start_time: float | None = None) -> str:
         now = self.clock() if now is None else now
         with self._lock:
             if self.fault is not None or not self.config.enable_gripper:
                 return "ignored: " + ("faulted" if self.fault else "gripper disabled")
             measured = pulse_to_drive_joint(self.gripper_pulse) if self.gripper_pulse is not None else None
             try:
-                self.gripper.on_trajectory(joint_names, points, now, measured)
+                self.gripper.on_trajectory(joint_names, points, now, measured, start_time)
             except TrajectoryRejected as exc:
                 self.rejected_trajectories += 1
-                self._once("gripper_reject", "warn", f"gripper trajectory rejected, holding: {exc}")
+                self._once("gripper_reject", "warn", f"gripper trajectory rejected (the motion in progress continues): {exc}")
                 return f"rejected: {exc}"
-            return "hold" if not points else "accepted"
+            return "accepted"
 
     # ------------------------------------------------------------------ ticks
 

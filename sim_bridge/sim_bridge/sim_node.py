@@ -4,10 +4,13 @@ A thin shell over :class:`sim_bridge.world.SimWorld` (DESIGN.md §4). Publishes 
 joint_state_broadcaster, the cameras and perception publish on the robot — ``/joint_states``
 (joint1…joint6 + drive_joint), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
 ``/causeway/objects`` (ground-truth poses), ``/clock`` (sim time) — and consumes the two
-JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory).
+JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory: a
+message the real controller discards — empty, partial, unknown joints — is logged and changes
+nothing; holding is a one-point trajectory at the measured joints).
 
 Extra, sim only: ``/sim/task_status`` (std_msgs/String, JSON: sim time, policy step, success of
-every task, the held object; transient-local) and the ``~/reset`` service (causeway_msgs/ResetSim).
+every task, the held object, the trajectories each controller rejected; transient-local) and the
+``~/reset`` service (causeway_msgs/ResetSim).
 
 Time: the published clock starts at 0 and only moves forward (a reset does not rewind it); physics
 advances in ticks of ``1 / joint_state_rate_hz``; with ``real_time_factor`` 1 it
@@ -42,7 +45,7 @@ from causeway_msgs.msg import ObjectPoses  # noqa: E402
 from causeway_msgs.srv import ResetSim  # noqa: E402
 from sim_bridge.config import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_JOINT  # noqa: E402
 from sim_bridge.scene import OBJECT_NAMES  # noqa: E402
-from sim_bridge.trajectory import TrajectoryFollower  # noqa: E402
+from sim_bridge.trajectory import TrajectoryFollower, TrajectoryRejected  # noqa: E402
 from sim_bridge.world import SimWorld  # noqa: E402
 
 TASKS = ("button", "plate", "shelf", "corn")
@@ -112,6 +115,7 @@ class SimNode(Node):
         )
         self.create_service(ResetSim, "~/reset", self._on_reset)
         self.t = 0.0  # the published sim clock [s]: monotonic across resets
+        self.rejected = {"arm": 0, "gripper": 0}  # trajectories the controllers discarded (in /sim/task_status)
         self._reset(str(p("task")), int(p("init_index")), int(p("seed")))
         self._warned_at = -1e9
         self.get_logger().info(
@@ -137,17 +141,22 @@ class SimNode(Node):
         return response
 
     def _on_arm(self, msg: JointTrajectory) -> None:
-        self._command(self.arm, msg, self.world.arm_q())
+        self._command(self.arm, msg, "arm")
 
     def _on_gripper(self, msg: JointTrajectory) -> None:
-        self._command(self.gripper, msg, np.array([self.world.gripper_closure() * GRIPPER_CLOSED_RAD]))
+        self._command(self.gripper, msg, "gripper")
 
-    def _command(self, follower: TrajectoryFollower, msg: JointTrajectory, measured: np.ndarray) -> None:
+    def _command(self, follower: TrajectoryFollower, msg: JointTrajectory, which: str) -> None:
+        """JTC's rules (sim_bridge.trajectory): a rejected message is logged and changes nothing."""
         times = [pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec for pt in msg.points]
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec  # on /clock: sim time
         try:
-            follower.command(self.t, msg.joint_names, times, [list(pt.positions) for pt in msg.points], measured)
-        except ValueError as exc:
-            self.get_logger().warning(f"trajectory rejected: {exc}", throttle_duration_sec=5.0)
+            follower.command(self.t, msg.joint_names, times, [list(pt.positions) for pt in msg.points],
+                             start_time=stamp if stamp != 0.0 else None,
+                             velocities=[list(pt.velocities) for pt in msg.points])
+        except TrajectoryRejected as exc:
+            self.rejected[which] += 1
+            self.get_logger().warning(f"{which} trajectory rejected: {exc}", throttle_duration_sec=5.0)
 
     # ------------------------------------------------------------------ physics + publishing
 
@@ -212,6 +221,7 @@ class SimNode(Node):
             "step": self.world.step_count,
             "success": {task: bool(self.world.success(task)) for task in TASKS},
             "held": self.world.held_object(),
+            "rejected_trajectories": dict(self.rejected),
             **self.reset_info,
         }
         self.status_pub.publish(String(data=json.dumps(status)))

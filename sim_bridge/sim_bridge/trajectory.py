@@ -3,11 +3,15 @@
 What the real xArm stack does with ``/xarm6_traj_controller/joint_trajectory`` and
 ``/xarm_gripper_traj_controller/joint_trajectory``, so ``sim_node`` behaves the same:
 
-* a trajectory's ``time_from_start`` is measured from its receipt;
-* the setpoint moves linearly from where the previous command left it to the first point, then
-  between points; after the last point it holds there;
-* a newer trajectory replaces the older one at once;
-* an empty trajectory (no points) stops: the setpoint holds the *measured* position.
+* which messages are accepted: :mod:`causeway_core.jtc` (all the controller's joints, at least one
+  point, times strictly increasing, ...); a rejected message changes nothing — the motion in
+  progress continues to its end (an empty trajectory is rejected: Jazzy discards it);
+* point k is due at ``header.stamp + time_from_start[k]``, or counted from the receipt when the
+  stamp is 0;
+* the setpoint moves linearly from where it was at receipt to the first point (reached when due),
+  then between points — a point already due is jumped to; after the last point it stays there
+  (holding = a one-point trajectory at the measured joints);
+* a newer trajectory replaces the older one at once.
 """
 
 from __future__ import annotations
@@ -16,12 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from causeway_core.jtc import TrajectoryRejected, validate
+
+__all__ = ["TrajectoryFollower", "TrajectoryRejected"]
+
 
 @dataclass
 class _Active:
-    t0: float
-    start: np.ndarray
-    times: np.ndarray  # (P,) seconds from t0, strictly increasing
+    t_receipt: float
+    start: np.ndarray  # setpoint at receipt
+    due: np.ndarray  # (P,) when each point is due [s, absolute], strictly increasing
     points: np.ndarray  # (P, n)
 
 
@@ -41,30 +49,20 @@ class TrajectoryFollower:
         a = self._active
         if a is None:
             return self._hold.copy()
-        dt = t - a.t0
-        if dt >= a.times[-1]:
+        if t >= a.due[-1]:
             return a.points[-1].copy()
-        k = int(np.searchsorted(a.times, dt, side="right"))
-        t_prev = 0.0 if k == 0 else a.times[k - 1]
-        q_prev = a.start if k == 0 else a.points[k - 1]
-        s = (dt - t_prev) / max(a.times[k] - t_prev, 1e-9)
-        return q_prev + max(0.0, s) * (a.points[k] - q_prev)
+        k = int(np.searchsorted(a.due, t, side="right"))  # the next point due
+        t_prev, q_prev = (a.t_receipt, a.start) if k == 0 else (a.due[k - 1], a.points[k - 1])
+        s = (t - t_prev) / max(a.due[k] - t_prev, 1e-9)
+        return q_prev + float(np.clip(s, 0.0, 1.0)) * (a.points[k] - q_prev)
 
-    def command(self, t: float, names, times, points, measured) -> None:
-        """Apply one trajectory message received at time ``t``; raises ValueError if malformed."""
-        names = tuple(names)
-        if set(names) != set(self.joint_names) or len(names) != len(self.joint_names):
-            raise ValueError(f"trajectory joints {names} != {self.joint_names}")
-        order = [names.index(j) for j in self.joint_names]
-        if len(points) == 0:
-            self.reset(measured)  # stop and hold
-            return
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != len(names) or not np.all(np.isfinite(pts)):
-            raise ValueError("trajectory points must be finite and match joint_names")
-        tms = np.asarray(times, dtype=float)
-        if tms.shape != (len(pts),) or np.any(tms <= 0) or np.any(np.diff(tms) <= 0):
-            raise ValueError("time_from_start must be positive and strictly increasing")
+    def command(self, t: float, names, times, points, start_time: float | None = None, velocities=None) -> None:
+        """Apply one trajectory message received at time ``t`` (``start_time``: its non-zero
+        header.stamp on the same clock, None for 0). Raises TrajectoryRejected (a ValueError) and
+        leaves the motion in progress untouched when the controller would discard the message."""
+        traj = validate(self.joint_names, names, list(times), points, now=t, start_time=start_time,
+                        velocities=velocities)
         start = self.setpoint(t)
-        self._active = _Active(t0=t, start=start, times=tms, points=pts[:, order])
-        self._hold = pts[-1, order].copy()
+        t0 = t if start_time is None else start_time
+        self._active = _Active(t_receipt=t, start=start, due=t0 + traj.times, points=traj.positions)
+        self._hold = traj.positions[-1].copy()

@@ -46,10 +46,6 @@ def stop(proc: subprocess.Popen) -> int:
         return -9
 
 
-def non_empty(cmds, since: float) -> list:
-    return [m for t, m in cmds if t >= since and m.points]
-
-
 def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
     log = tmp_path / "policy_node.log"
     proc = start_node(dev_bundle, ros_env, log)
@@ -59,7 +55,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
         assert proc.poll() is None, log.read_text()
         robot.instruct("put the bowl on the plate")
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, 0)) >= 5, 120), log.read_text()
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 5, 120), log.read_text()
         s = robot.last_status()
         assert s.target_task == "plate" and s.instruction_known
 
@@ -67,7 +63,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         robot.instruct("dance the tango")
         assert robot.spin_until(lambda: robot.last_status().instruction == "dance the tango", 20)
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), log.read_text()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), log.read_text()
         s = robot.last_status()
         assert not s.instruction_known and s.target_task == "" and s.mode in ("bare", "hold")
 
@@ -85,41 +81,43 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
                                 and robot.last_status().target_task == "plate", 30)
         assert proc.poll() is None
 
-        # Stale joint states: an empty (hold) trajectory, no motion commands while stale, counted.
+        # Stale joint states: a hold (one point at the last measured joints: Jazzy's JTC discards an
+        # empty trajectory), no motion commands while stale, counted.
         before = robot.rejections().get("stale_joint_states", 0)
         robot.publish["joints"] = False
         t_off = time.monotonic()
         robot.spin_for(1.5)
-        held = [m for tt, m in robot.arm_cmds if tt >= t_off and not m.points]
-        assert held, "no hold (empty trajectory) sent when joint states went stale"
-        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
-        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        assert robot.holds(t_off), "no hold (one-point trajectory at the measured joints) when joint states went stale"
+        assert all(list(m.joint_names) == [f"joint{k}" for k in range(1, 7)] for _t, m in robot.holds(t_off))
+        assert not any(not m.points for _t, m in robot.arm_cmds), "an empty trajectory was sent"
+        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        assert not robot.moves(t_hold + 0.05)
         assert robot.rejections().get("stale_joint_states", 0) > before
         robot.publish["joints"] = True
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume"
 
         # Joint states that arrive on time but were measured 2 s ago (a replayed bag): the same.
         robot.joint_stamp_offset_s = -2.0
         t_off = time.monotonic()
         robot.spin_for(1.5)
         assert robot.last_status().mode == "hold"
-        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
-        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        assert not robot.moves(t_hold + 0.05)
         robot.joint_stamp_offset_s = 0.0
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume"
 
         # A camera stops: the same.
         robot.publish["wrist"] = False
         t_off = time.monotonic()
         robot.spin_for(1.5)
         assert robot.rejections().get("stale_images", 0) > 0
-        t_hold = min(tt for tt, m in robot.arm_cmds if tt >= t_off and not m.points)
-        assert not non_empty(robot.arm_cmds, t_hold + 0.05)
+        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        assert not robot.moves(t_hold + 0.05)
         robot.publish["wrist"] = True
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60), "did not resume"
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume"
 
         # Outside the workspace (elbow folded: TCP behind the base, x < 0.10 m): every command
         # rejected, arm held.
@@ -128,7 +126,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         before = robot.rejections().get("workspace", 0)
         t = time.monotonic()
         assert robot.spin_until(lambda: robot.rejections().get("workspace", 0) > before + 2, 60), robot.rejections()
-        assert not non_empty(robot.arm_cmds, t + 0.5)
+        assert not robot.moves(t + 0.5)
         robot.q[2] -= 0.9
 
         # ~/stop holds until ~/resume.
@@ -141,12 +139,12 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         assert robot.spin_until(fut.done, 10) and fut.result().success
         t = time.monotonic()
         robot.spin_for(1.0)
-        assert not non_empty(robot.arm_cmds, t + 0.2)
+        assert not robot.moves(t + 0.2)
         assert robot.last_status().mode == "hold"
         fut = resume_cli.call_async(Trigger.Request())
         assert robot.spin_until(fut.done, 10) and fut.result().success
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(non_empty(robot.arm_cmds, t)) >= 3, 60)
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60)
 
         assert proc.poll() is None, log.read_text()
         text = log.read_text()
@@ -169,8 +167,8 @@ def test_nan_chunks_hold_the_arm_and_the_node_lives(dev_bundle, ros_env, tmp_pat
     try:
         assert robot.spin_until(lambda: robot.rejections().get("bad_chunk", 0) >= 3 or proc.poll() is not None, 180), log.read_text()
         assert proc.poll() is None, log.read_text()
-        assert not non_empty(robot.arm_cmds, 0), "a NaN chunk produced a motion command"
-        assert any(not m.points for _, m in robot.arm_cmds), "no hold sent"
+        assert not robot.moves(0), "a NaN chunk produced a motion command"
+        assert robot.holds(), "no hold (one point at the measured joints) sent"
         assert "NaN" in log.read_text()
     finally:
         robot.close()

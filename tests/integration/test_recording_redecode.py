@@ -78,8 +78,19 @@ def _hand_above_plate() -> list[float]:
     return [float(x) for x in ik.q]
 
 
+def _is_hold(msg) -> bool:
+    """The node's hold: one point at the measured joints (the still arm's, here)."""
+    return len(msg.points) == 1 and np.allclose(msg.points[0].positions, _still_q(), rtol=0, atol=1e-9)
+
+
+def _still_q(cache: list = []) -> list[float]:  # noqa: B006 - computed once
+    if not cache:
+        cache.append(_hand_above_plate())
+    return cache[0]
+
+
 def _moves(arm_cmds) -> list[tuple[float, np.ndarray]]:
-    return [(t, np.array(m.points[-1].positions)) for t, m in arm_cmds if m.points]
+    return [(t, np.array(m.points[-1].positions)) for t, m in arm_cmds if m.points and not _is_hold(m)]
 
 
 @pytest.fixture(scope="module")
@@ -456,7 +467,7 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
     files = resolve_files(bag)
     recorded = [(m.log_time_ns * 1e-9, np.array(msg.points[-1].positions))
                 for m in iter_messages(files, [ARM])
-                if (msg := deserialize_message(m.data, JointTrajectory)).points]
+                if (msg := deserialize_message(m.data, JointTrajectory)).points and not _is_hold(msg)]
     most_skipped = max(deserialize_message(m.data, Status).skipped_actions
                        for m in iter_messages(files, ["/causeway/status"]))
     # On the bag's clock (replay --clock): the recorded joint states are stamped when they were

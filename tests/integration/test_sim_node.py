@@ -126,3 +126,75 @@ def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_sim_node_follows_jtc_rules_and_a_hold_stops_the_arm(sim_node, tmp_path):
+    """Issue 27: what Jazzy's JointTrajectoryController does with each message, seen in the arm's
+    motion: an empty, a partial and a foreign-joint trajectory are rejected and the motion in
+    progress goes on; the policy node's hold (one point at the measured joints) stops the arm."""
+    import rclpy
+    import rclpy.executors
+    from builtin_interfaces.msg import Duration
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from causeway_ros.ros_conversions import ARM_JOINTS, hold_trajectory
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_sim_jtc", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    joints, clocks, statuses = [], [], []
+    node.create_subscription(JointState, "/joint_states", joints.append, qos_profile_sensor_data)
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec + 1e-9 * m.clock.nanosec), 10)
+    node.create_subscription(String, "/sim/task_status", lambda m: statuses.append(json.loads(m.data)),
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    arm = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def traj(names, positions, seconds):
+        msg = JointTrajectory(joint_names=list(names))
+        if positions is not None:
+            msg.points = [JointTrajectoryPoint(positions=[float(x) for x in positions],
+                                               time_from_start=Duration(sec=int(seconds),
+                                                                        nanosec=int(seconds % 1 * 1e9)))]
+        return msg
+
+    def q():
+        return np.array(joints[-1].position[:6])
+
+    def sim_wait(seconds):
+        t0 = clocks[-1]
+        assert _spin_until(executor, lambda: clocks[-1] - t0 >= seconds, 60)
+
+    try:
+        assert _spin_until(executor, lambda: len(joints) > 5 and clocks, 60), (tmp_path / "sim_node.log").read_text()
+        assert _spin_until(executor, lambda: arm.get_subscription_count() > 0, 10)
+        q0 = q()
+        target = q0 + np.r_[0.6, 0, 0, 0, 0, 0]
+        arm.publish(traj(ARM_JOINTS, target, 3.0))  # 0.2 rad/s on joint1
+        sim_wait(0.5)
+        arm.publish(traj(ARM_JOINTS, None, 0))  # empty
+        arm.publish(traj(ARM_JOINTS[:1], q0[:1], 0.1))  # partial: joint1 back to the start
+        arm.publish(traj([*ARM_JOINTS[:5], "joint7"], q0, 0.1))  # a joint the controller does not have
+        sim_wait(1.0)
+        q_hold = q()
+        assert q_hold[0] - q0[0] > 0.22, f"joint1 moved {q_hold[0] - q0[0]:.3f} rad in 1.5 s: the motion was cut"
+        arm.publish(hold_trajectory(q_hold, 0.1))
+        sim_wait(1.5)
+        v = np.array(joints[-1].velocity[:6])
+        assert np.abs(v).max() < 0.01, f"arm still moving after the hold: {v}"
+        assert np.abs(q() - q_hold).max() < 0.01, (q(), q_hold)
+        assert q()[0] < target[0] - 0.2
+        assert _spin_until(executor, lambda: statuses and statuses[-1]["rejected_trajectories"]["arm"] == 3, 10), \
+            statuses[-1:]
+        assert "Empty trajectory received." in (tmp_path / "sim_node.log").read_text()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -2,8 +2,8 @@
 over real DDS, streaming to the recording XArmAPI double (causeway_ros.xarm_api_double).
 
 One driver run walks through the phases in order (each marks its start on the monotonic clock,
-which the double's call log shares): start-up, interpolated streaming, gripper, hold on an empty
-trajectory, hold on stale commands, a trajectory beyond the joint limits, an injected controller
+which the double's call log shares): start-up, interpolated streaming, gripper, an empty trajectory
+rejected (JTC: the motion continues) then a hold (one point at the measured joints), hold on stale commands, a trajectory beyond the joint limits, an injected controller
 error, and SIGINT. The checks read the double's JSON-lines call log and the /joint_states seen here.
 """
 
@@ -129,16 +129,24 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         spin(1.2)
         assert states[-1][1].position[6] == pytest.approx(0.85, abs=0.01)
 
-        # --- C: an empty trajectory holds mid-motion
+        # --- C: an empty trajectory is rejected mid-motion (Jazzy's JTC discards it: the arm goes on);
+        # a one-point trajectory at the measured joints (the policy node's hold) stops it there
+        from causeway_ros.ros_conversions import hold_trajectory
+
         q_c = np.array(states[-1][1].position[:6])
         marks["C"] = time.monotonic()
         arm_pub.publish(_trajectory(ARM, [(q_c + np.r_[0.3, 0, 0, 0, 0, 0], 3.0)]))
         spin(0.25)
         marks["C_empty"] = time.monotonic()
         arm_pub.publish(_trajectory(ARM, []))
+        spin(0.4)
+        q_hold = np.array(states[-1][1].position[:6])
+        assert 0.05 < q_hold[0] - q_c[0] < 0.09, q_hold[0] - q_c[0]  # still moving at 0.1 rad/s after 0.65 s
+        marks["C_hold"] = time.monotonic()
+        arm_pub.publish(hold_trajectory(q_hold, 0.1))
         spin(0.8)
-        held_c = states[-1][1].position[0]
-        assert 0.0 < held_c - q_c[0] < 0.05  # moved a little (0.1 rad/s), then stopped — far from +0.3
+        held_c = np.array(states[-1][1].position[:6])
+        np.testing.assert_allclose(held_c, q_hold, atol=1e-9)  # stopped at the measured joints, far from +0.3
 
         # --- D: no refresh → stale after STALE_MS while moving → hold
         q_d = np.array(states[-1][1].position[:6])
@@ -222,10 +230,16 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     assert len(pulses) <= 6  # at the 10 Hz gripper rate and only on change, not at the servo rate
     assert all(c["kwargs"]["wait"] is False and c["kwargs"]["wait_motion"] is False for c in grip)
 
-    # C: streaming during the trajectory, nothing after the empty trajectory arrived
-    c_before = targets(marks["C"], marks["C_empty"])
-    c_after = targets(marks["C_empty"] + 0.05, marks["D"])
-    assert len(c_before) >= 10 and c_after == [], len(c_after)
+    # C: streaming on through the empty trajectory (rejected, logged); after the hold, the targets
+    # only close the gap to the measured joints and end there
+    c_through = targets(marks["C_empty"], marks["C_hold"])
+    assert len(c_through) >= 20 and c_through[-1][1][0] > c_through[0][1][0] + 0.02, len(c_through)
+    assert "arm trajectory rejected (the motion in progress continues): Empty trajectory received." in out
+    c_after = targets(marks["C_hold"], marks["D"])
+    gap = float(np.abs(c_through[-1][1] - q_hold).max())  # + a tick or two at 0.1 rad/s before the receipt
+    assert all(float(np.abs(q - q_hold).max()) <= gap + 0.003 for _, q in c_after), (gap, c_after)
+    assert c_after and np.abs(c_after[-1][1] - q_hold).max() < 1e-9
+    assert c_after[-1][0] < marks["C_hold"] + 0.3  # then nothing: holding
 
     # D: streaming for ~STALE_MS, then nothing
     d = targets(marks["D"], marks["E"])
@@ -235,7 +249,7 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
 
     # E: rejected, nothing streamed
     assert targets(marks["E"], marks["F"]) == []
-    assert "arm trajectory rejected, holding" in out and "joint2 = 2.5000 rad outside" in out
+    assert "joint2 = 2.5000 rad outside" in out
 
     # F: set_state(4) after the error, no accepted target after it
     stop = [c for c in calls if c["method"] == "set_state" and c["args"] == [4] and marks["F_error"] <= c["mono"]]

@@ -34,14 +34,14 @@ class FakeRobot:
         self.publish = {"joints": True, "front": True, "wrist": True}
         self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
         self.arm_cmds: list[tuple[float, object]] = []
+        self.arm_q: list[np.ndarray] = []  # self.q at each command's receipt
         self.statuses: list = []
         self.joint_pub = self.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
         self.image_pubs = {c: self.node.create_publisher(Image, f"/camera/{c}/image_raw", qos_profile_sensor_data)
                            for c in ("front", "wrist")}
         self.objects_pub = self.node.create_publisher(ObjectPoses, "/causeway/objects", 10)
         self.instruction_pub = self.node.create_publisher(String, "/causeway/instruction", reliable)
-        self.node.create_subscription(JointTrajectory, "/xarm6_traj_controller/joint_trajectory",
-                                      lambda m: self.arm_cmds.append((time.monotonic(), m)), reliable)
+        self.node.create_subscription(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", self._on_arm, reliable)
         self.node.create_subscription(Status, "/causeway/status", self.statuses.append, reliable)
         rng = np.random.default_rng(0)
         self.image = rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)
@@ -82,6 +82,26 @@ class FakeRobot:
             objs.names.append(name)
             objs.poses.append(pose)
         self.objects_pub.publish(objs)
+
+    def _on_arm(self, msg) -> None:
+        self.arm_cmds.append((time.monotonic(), msg))
+        self.arm_q.append(self.q.copy())  # the joints this robot was publishing when the command came
+
+    def _split(self, since: float, hold: bool) -> list[tuple[float, object]]:
+        """Commands received at or after ``since``: the holds (a one-point trajectory to the measured
+        joints — what Jazzy's JTC accepts as "stop here") or the motions (everything else)."""
+        out = []
+        for (t, m), q in zip(self.arm_cmds, self.arm_q):
+            is_hold = len(m.points) == 1 and np.allclose(m.points[0].positions, q, rtol=0, atol=1e-9)
+            if t >= since and is_hold == hold:
+                out.append((t, m))
+        return out
+
+    def holds(self, since: float = 0.0) -> list[tuple[float, object]]:
+        return self._split(since, hold=True)
+
+    def moves(self, since: float = 0.0) -> list[tuple[float, object]]:
+        return self._split(since, hold=False)
 
     def instruct(self, text: str) -> None:
         from std_msgs.msg import String

@@ -108,6 +108,7 @@ class _Recording:
     joint_t: list[float] = field(default_factory=list)
     joint_q: list[np.ndarray] = field(default_factory=list)
     joint_c: list[float] = field(default_factory=list)
+    joint_stamp: list[float] = field(default_factory=list)  # header.stamp [s]
     image_ns: dict[str, list[int]] = field(default_factory=dict)
     objects_t: list[float] = field(default_factory=list)
     objects: list[dict[str, np.ndarray]] = field(default_factory=list)
@@ -161,8 +162,9 @@ def _read(files: list[Path], cameras: tuple[str, ...]) -> _Recording:
                 rec.joint_t.append(t)
                 rec.joint_q.append(q)
                 rec.joint_c.append(closure)
+                rec.joint_stamp.append(conv.stamp_seconds(msg.header.stamp))
         elif item.topic == ARM_TOPIC:
-            rec.arm.append((t, np.array(msg.points[-1].positions, dtype=float) if msg.points else None))
+            rec.arm.append((t, None if is_hold(msg, rec) else np.array(msg.points[-1].positions, dtype=float)))
         elif item.topic == GRIPPER_TOPIC and msg.points:
             rec.gripper.append((t, float(msg.points[-1].positions[0]) / conv.DRIVE_JOINT_CLOSED))
         elif item.topic == INSTRUCTION_TOPIC:
@@ -175,6 +177,27 @@ def _read(files: list[Path], cameras: tuple[str, ...]) -> _Recording:
                                 for n, p in zip(msg.names, msg.poses)
                                 if all(math.isfinite(v) for v in (p.position.x, p.position.y, p.position.z))})
     return rec
+
+
+HOLD_LOOKBACK_S = 2.0  # a hold goes to a joint state the node received this recently (log time)
+
+
+def is_hold(msg, rec: _Recording) -> bool:
+    """The node's hold: an empty trajectory (bags before issue 27) or one point at joints measured
+    just before (``ros_conversions.hold_trajectory``: the node's newest /joint_states, equal to
+    round-off; which sample it had the bag cannot say, so any of the last ``HOLD_LOOKBACK_S``)."""
+    if not msg.points:
+        return True
+    if len(msg.points) != 1:
+        return False
+    q = np.asarray(msg.points[0].positions, dtype=float)
+    t = rec.t_last
+    for i in range(len(rec.joint_t) - 1, -1, -1):
+        if t - rec.joint_t[i] > HOLD_LOOKBACK_S:
+            break
+        if q.shape == rec.joint_q[i].shape and np.allclose(q, rec.joint_q[i], rtol=0.0, atol=1e-9):
+            return True
+    return False
 
 
 def node_parameters(files, overrides: dict[str, Any]) -> tuple[dict[str, Any], str]:
@@ -278,8 +301,8 @@ class _OfflineNode:
             j = min((i for i in (k - 1, k) if 0 <= i < len(rec.joint_t)),
                     key=lambda i: abs(rec.joint_t[i] - joint_near), default=None)
         stale = None
-        if j is None or t - rec.joint_t[j] > self.stale_joint_s:
-            stale = "stale_joint_states"
+        if j is None or t - rec.joint_t[j] > self.stale_joint_s or abs(t - rec.joint_stamp[j]) > self.stale_joint_s:
+            stale = "stale_joint_states"  # received, or stamped, too long ago (PolicyNode._snapshot)
         frames = {}
         for cam in self.cameras:
             k = self._before(self.image_t[cam], t, inclusive=frames_at_t)

@@ -81,11 +81,39 @@ def test_channel_first_point_at_zero_is_the_setpoint_now():
     np.testing.assert_allclose(ch.sample(0.25), HOME + 0.075)
 
 
-def test_channel_empty_trajectory_holds():
+def test_channel_empty_trajectory_is_rejected_and_the_motion_continues():
+    # Jazzy's JTC discards an empty trajectory: the arm goes on to the end of the last one.
     ch = _channel()
     ch.accept(ARM_JOINTS, [(HOME + 0.1, 1.0)], now=0.0, start=HOME)
-    ch.accept(ARM_JOINTS, [], now=0.3, start=HOME)
-    assert ch.sample(0.31) is None and ch.hold_reason == "empty_trajectory"
+    with pytest.raises(TrajectoryRejected, match="Empty trajectory received"):
+        ch.accept(ARM_JOINTS, [], now=0.3, start=HOME)
+    np.testing.assert_allclose(ch.sample(0.5), HOME + 0.05)
+    np.testing.assert_allclose(ch.sample(1.0), HOME + 0.1)
+
+
+def test_channel_hold_is_a_one_point_trajectory_at_the_measured_joints():
+    from causeway_ros.ros_conversions import hold_trajectory
+
+    ch = _channel()
+    ch.accept(ARM_JOINTS, [(HOME + 0.4, 2.0)], now=0.0, start=HOME)
+    measured = HOME + 0.09  # the arm lags its setpoint (HOME + 0.1 at t = 0.5)
+    msg = hold_trajectory(measured, 0.1)
+    assert len(msg.points) == 1 and list(msg.joint_names) == list(ARM_JOINTS)
+    ch.accept(msg.joint_names, [(msg.points[0].positions, 0.1)], now=0.5, start=ch.sample(0.5))
+    for t in (0.6, 1.0, 2.0, 3.0):  # stopped at the measured joints, not at the old goal
+        np.testing.assert_allclose(ch.sample(t), measured, atol=1e-12)
+
+
+def test_channel_header_stamp_sets_the_start():
+    ch = _channel()
+    ch.accept(ARM_JOINTS, [(HOME + 0.1, 0.5)], now=0.0, start=HOME, start_time=0.5)  # due at 1.0
+    np.testing.assert_allclose(ch.sample(0.5), HOME + 0.05)  # from the setpoint at receipt
+    assert not ch.finished(0.9) and ch.finished(1.0)
+    # Stamped 1 s ago: point 1 was due at -0.5, point 2 is due at 0.5 -> half way between them now.
+    ch.accept(ARM_JOINTS, [(HOME, 0.5), (HOME + 0.2, 1.5)], now=0.0, start=HOME + 0.3, start_time=-1.0)
+    np.testing.assert_allclose(ch.sample(0.0), HOME + 0.1)
+    with pytest.raises(TrajectoryRejected, match="ends in the past"):
+        ch.accept(ARM_JOINTS, [(HOME, 0.5)], now=10.0, start=HOME, start_time=9.0)
 
 
 def test_channel_goes_stale_without_new_trajectories():
@@ -98,21 +126,32 @@ def test_channel_goes_stale_without_new_trajectories():
 @pytest.mark.parametrize(
     "names, points, match",
     [
-        (ARM_JOINTS[:5], [(HOME[:5], 1.0)], "must be exactly"),
+        (ARM_JOINTS[:5], [(HOME[:5], 1.0)], "don't match the controller joints"),  # partial: JTC's default
+        ((*ARM_JOINTS[:5], "joint7"), [(HOME, 1.0)], "Incoming joint joint7"),
         ((*ARM_JOINTS[:5], "joint1"), [(HOME, 1.0)], "duplicate"),
-        (ARM_JOINTS, [(HOME[:5], 1.0)], "5 positions for 6"),
-        (ARM_JOINTS, [(HOME, 0.5), (HOME, 0.5)], "increase strictly"),
+        ((), [], "don't match"),
+        (ARM_JOINTS, [(HOME[:5], 1.0)], r"joint_names \(6\) and positions \(5\)"),
+        (ARM_JOINTS, [(HOME, 0.5), (HOME, 0.5)], "not strictly increasing"),
         (ARM_JOINTS, [(HOME, -0.1)], ">= 0"),
+        (ARM_JOINTS, [(HOME, 1.0, [0.1] * 6)], "Velocity of last trajectory point is not zero"),
+        (ARM_JOINTS, [(HOME, 1.0, [0.1] * 5)], r"velocities \(5\)"),
         (ARM_JOINTS, [(np.r_[np.nan, HOME[1:]], 1.0)], "non-finite"),
         (ARM_JOINTS, [(np.r_[HOME[0], 2.5, HOME[2:]], 1.0)], "joint2 = 2.5000 rad outside"),
     ],
 )
-def test_channel_rejects_bad_trajectories_and_holds(names, points, match):
+def test_channel_rejects_bad_trajectories_and_the_motion_continues(names, points, match):
     ch = _channel()
     ch.accept(ARM_JOINTS, [(HOME + 0.1, 1.0)], now=0.0, start=HOME)
     with pytest.raises(TrajectoryRejected, match=match):
         ch.accept(names, points, now=0.1, start=HOME)
-    assert ch.sample(0.2) is None and ch.hold_reason == "rejected_trajectory"
+    np.testing.assert_allclose(ch.sample(0.2), HOME + 0.02)
+    assert ch.hold_reason is None and ch.last_receipt == 0.0  # a rejected message refreshes nothing
+
+
+def test_channel_accepts_zero_end_velocity_and_any_intermediate_velocity():
+    ch = _channel()
+    ch.accept(ARM_JOINTS, [(HOME + 0.05, 0.5, [0.1] * 6), (HOME + 0.1, 1.0, [0.0] * 6)], now=0.0, start=HOME)
+    np.testing.assert_allclose(ch.sample(1.0), HOME + 0.1)
 
 
 def test_limits_come_from_robot_and_safety_yaml():
@@ -167,9 +206,19 @@ def test_gripper_commander_sends_on_change_only_and_holds_at_measured():
     assert sent[-1] is None  # finished, final target already sent
     g.on_trajectory(["drive_joint"], [([0.0], 1.0)], now=2.0, measured_drive_joint=None)
     g.tick(2.5, measured_pulse=30.0)
-    g.on_trajectory(["drive_joint"], [], now=2.6, measured_drive_joint=None)
+    with pytest.raises(TrajectoryRejected, match="Empty trajectory"):  # JTC discards it: no hold
+        g.on_trajectory(["drive_joint"], [], now=2.6, measured_drive_joint=None)
+    g.on_trajectory(["drive_joint"], [([pulse_to_drive_joint(300.0)], 0.1)], now=2.6, measured_drive_joint=None)
     assert g.tick(2.7, measured_pulse=300.0) == 300.0  # hold where the gripper is
     assert g.tick(2.8, measured_pulse=310.0) is None  # once
+
+
+def test_gripper_commander_holds_at_measured_once_when_commands_go_stale():
+    g = GripperCommander(stale_command_s=0.3, deadband_pulse=5.0)
+    g.on_trajectory(["drive_joint"], [([0.85], 2.0)], now=0.0, measured_drive_joint=0.0)
+    assert g.tick(0.1, measured_pulse=850.0) is not None
+    assert g.tick(0.5, measured_pulse=700.0) == 700.0  # stale while closing: stop where it is
+    assert g.tick(0.6, measured_pulse=690.0) is None
 
 
 # ------------------------------------------------------------------ SDK session with the double
