@@ -136,6 +136,8 @@ class PolicyNode(Node):
         self._plan_serial = 0  # bumped on a new instruction: plans of older instructions are dropped
         self._shutdown = threading.Event()
 
+        # Best effort (newest sample only) matches both a reliable publisher (joint_state_broadcaster,
+        # xarm_driver, sim_node) and a best-effort one; a reliable subscription would miss the latter.
         self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos_profile_sensor_data)
         for cam in self.cameras:
             self.create_subscription(

@@ -7,7 +7,8 @@ It consumes the topics xarm_ros2's ros2_control controllers would —
 JointTrajectoryController semantics, streams the arm in servo mode (mode 1,
 ``set_servo_angle_j(…, is_radian=True)``) at ``servo_rate_hz`` with interpolation, drives the
 gripper (``set_gripper_position`` in pulses: drive_joint 0 rad → 850 open, 0.85 rad → 0 closed)
-at ``gripper_rate_hz`` and only on change, and publishes ``/joint_states`` (sensor-data QoS)
+at ``gripper_rate_hz`` and only on change, and publishes ``/joint_states`` (reliable, as
+joint_state_broadcaster)
 from ``get_servo_angle`` / ``get_gripper_position`` at ``joint_state_rate_hz``.
 
 Trajectories follow JointTrajectoryController's rules (:mod:`causeway_core.jtc`): an empty, partial
@@ -38,7 +39,7 @@ import rclpy
 import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -56,6 +57,10 @@ NODE_NAME = "xarm_driver"
 ARM_TOPIC = "/xarm6_traj_controller/joint_trajectory"
 GRIPPER_TOPIC = "/xarm_gripper_traj_controller/joint_trajectory"
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# As ros2_control's joint_state_broadcaster (system default QoS): a default subscriber receives it,
+# and a best-effort one (the policy node's) does too.
+JOINT_STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 
 PARAMETER_DESCRIPTIONS: dict[str, str] = {
     "robot_ip": "IP address of the xArm control box",
@@ -128,7 +133,7 @@ class XArmDriverNode(Node):
         self.core = XArmDriverCore(
             self.config, JointLimits.from_config_files(), api_factory=api_factory, log=self._log
         )
-        self.joint_pub = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", JOINT_STATE_QOS)
         self.create_subscription(JointTrajectory, ARM_TOPIC, self._on_arm, COMMAND_QOS)
         self.create_subscription(JointTrajectory, GRIPPER_TOPIC, self._on_gripper, COMMAND_QOS)
         self._stop = threading.Event()

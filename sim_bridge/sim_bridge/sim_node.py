@@ -2,7 +2,7 @@
 
 A thin shell over :class:`sim_bridge.world.SimWorld` (DESIGN.md §4). Publishes what
 joint_state_broadcaster, the cameras and perception publish on the robot — ``/joint_states``
-(joint1…joint6 + drive_joint), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
+(joint1…joint6 + drive_joint; reliable, volatile, keep last 10, as joint_state_broadcaster), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
 ``/causeway/objects`` (ground-truth poses), ``/clock`` (sim time) — and consumes the two
 JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory: a
 message the real controller discards — empty, partial, unknown joints — is logged and changes
@@ -35,7 +35,7 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Pose  # noqa: E402
 from rcl_interfaces.msg import ParameterDescriptor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
@@ -51,6 +51,10 @@ from sim_bridge.world import SimWorld  # noqa: E402
 TASKS = ("button", "plate", "shelf", "corn")
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# As ros2_control's joint_state_broadcaster (system default QoS): a default subscriber receives it,
+# and a best-effort one (the policy node's) does too.
+JOINT_STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 
 PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("task", "button", "scene layout / initial-state family (button, plate, shelf, corn)"),
@@ -101,7 +105,7 @@ class SimNode(Node):
             "status": 1.0 / float(p("status_rate_hz")),
         }
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.joint_pub = self.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", JOINT_STATE_QOS)
         self.image_pubs = {c: self.create_publisher(Image, f"/camera/{c}/image_raw", qos_profile_sensor_data)
                            for c in ("front", "wrist")}
         self.info_pubs = {c: self.create_publisher(CameraInfo, f"/camera/{c}/camera_info", qos_profile_sensor_data)

@@ -198,3 +198,31 @@ def test_sim_node_follows_jtc_rules_and_a_hold_stops_the_arm(sim_node, tmp_path)
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def test_sim_node_joint_states_are_reliable_like_joint_state_broadcaster(sim_node, tmp_path):
+    """Issue 27: a default (reliable) subscriber — a user's node, most tools — receives the twin's
+    /joint_states, and so does a best-effort one (the policy node's profile)."""
+    import rclpy
+    import rclpy.executors
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_sim_qos", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    reliable, best_effort = [], []
+    node.create_subscription(JointState, "/joint_states", reliable.append, 10)  # rclpy's default: reliable
+    node.create_subscription(JointState, "/joint_states", best_effort.append, qos_profile_sensor_data)
+    try:
+        assert _spin_until(executor, lambda: len(reliable) >= 20 and len(best_effort) >= 20, 60), \
+            (len(reliable), len(best_effort), (tmp_path / "sim_node.log").read_text())
+        (info,) = [i for i in node.get_publishers_info_by_topic("/joint_states") if i.node_name == "sim_node"]
+        assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        assert info.qos_profile.durability == DurabilityPolicy.VOLATILE
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

@@ -54,7 +54,7 @@ def _distance_to_polyline(x, vertices):
 def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     import rclpy
     from rcl_interfaces.srv import DescribeParameters, GetParameters
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
@@ -79,8 +79,9 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         arm_pub = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", qos)
         grip_pub = node.create_publisher(JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", qos)
-        node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), m)),
-                                 qos_profile_sensor_data)
+        # A default (reliable) subscription, as a user's node or a tool makes: it matches only a
+        # reliable publisher, which the driver is (as joint_state_broadcaster).
+        node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), m)), 10)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
 
