@@ -1,7 +1,11 @@
 """``causeway bringup``: start the stack as separate processes (what the launch files start).
 
-    causeway bringup --sim --policy checkpoints/sim/flow [--task plate --init-index 0 --seed 0]
+    causeway bringup --sim [--policy checkpoints/sim/flow] [--task plate --init-index 0 --seed 0]
                      [--method causeway|bare] [--no-record] [--instruction "..."] [--duration S]
+
+``--policy`` defaults to the committed sim head ``checkpoints/sim/flow`` with ``--sim``; it is
+required without (the robot runs a bundle made for it). Without ``--instruction`` the policy node
+waits for ``/causeway/instruction``.
 
 Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, ``causeway_ros
 recorder`` (unless --no-record), each with the parameters the launch files pass. Logs and the
@@ -21,6 +25,8 @@ from pathlib import Path
 
 from causeway_core.paths import REPO_ROOT, config_file, runs_dir
 from causeway_ros.processes import NodeProcess, node, stop_all, wait_alive
+
+SIM_POLICY = REPO_ROOT / "checkpoints" / "sim" / "flow"  # the committed sim head: --sim without --policy
 
 
 def new_run_dir(name: str) -> Path:
@@ -69,8 +75,10 @@ class StackSpec:
                              "real_time_factor": self.real_time_factor}, logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
-            "initial_instruction": self.instruction, "use_sim_time": self.sim, **self.extra_policy_params,
+            "use_sim_time": self.sim, **self.extra_policy_params,
         }
+        if self.instruction:  # '-p initial_instruction:=' (empty) is not a value rcl can parse
+            policy_params["initial_instruction"] = self.instruction
         out.append(node("causeway_ros", "policy_node", policy_params, logs, env,
                         params_file=config_file("policy_node.yaml")))
         if self.record:
@@ -95,7 +103,8 @@ def write_summary(run_dir: Path, spec: StackSpec, extra: dict) -> Path:
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="causeway bringup", description=__doc__.splitlines()[0])
     parser.add_argument("--sim", action="store_true", help="start the MuJoCo sim_node too")
-    parser.add_argument("--policy", required=True, type=Path, help="policy bundle folder")
+    parser.add_argument("--policy", type=Path, default=None,
+                        help=f"policy bundle folder (with --sim, default {SIM_POLICY.relative_to(REPO_ROOT)})")
     parser.add_argument("--method", default="causeway", choices=["causeway", "bare"])
     parser.add_argument("--task", default="plate", help="sim scene layout task")
     parser.add_argument("--init-index", type=int, default=0)
@@ -106,6 +115,12 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
     parser.add_argument("--name", default="bringup")
     args = parser.parse_args(argv)
+    if args.policy is None:
+        if not args.sim:
+            parser.error("--policy is required without --sim (the sim head is for the sim only)")
+        args.policy = SIM_POLICY
+    if not args.policy.is_dir():
+        parser.error(f"--policy {args.policy}: no such policy bundle folder")
     run_dir = new_run_dir(args.name)
     spec = StackSpec(policy=args.policy.resolve(), run_dir=run_dir, sim=args.sim, method=args.method,
                      task=args.task, init_index=args.init_index, seed=args.seed, device=args.device,

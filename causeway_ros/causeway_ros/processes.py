@@ -37,6 +37,9 @@ def ros_args(params: dict[str, object], params_file: Path | None = None) -> list
             text = "[" + ",".join(f"'{v}'" if isinstance(v, str) else str(v) for v in value) + "]"
         else:
             text = str(value)
+        if text == "":
+            raise ValueError(f"parameter {key!r}: rcl cannot parse an empty value ('-p {key}:='); leave it out "
+                             "to keep the node's default")
         args += ["-p", f"{key}:={text}"]
     return args
 
