@@ -98,6 +98,17 @@ class GainProfile:
     """Per-channel write gains of Eq. 16 for one architecture (norms in representation space).
 
     ``roll_max`` is α_r^max of the Eq. 15 taper; the schedule applies the taper. All ≥ 0.
+
+    Options beyond the paper's rule (off by default; a profile that sets one is reported as its own
+    row, never as the headline Causeway):
+
+    * ``hold_open`` — during the return to a pick-and-place target whose T* has the hand open
+      (PREPOINT and APPROACH of the open branch), the gripper channel α_g ĝ^g joins the position
+      and orientation channels, so the policy's premature closures are opposed while the hand
+      moves instead of stopping the return for a re-open (RELEASE);
+    * ``position_taper_m`` κ_p — the position gain tapers like the roll gain of Eq. 15,
+      α_p · min(1, |e_p| / κ_p), so the normalised position direction does not push the hand
+      through its target at full strength (0 = off).
     """
 
     name: str
@@ -105,12 +116,21 @@ class GainProfile:
     approach: float
     roll_max: float
     gripper: float
+    hold_open: bool = False
+    position_taper_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
-        for key in ("position", "approach", "roll_max", "gripper"):
+        for key in ("position", "approach", "roll_max", "gripper", "position_taper_m"):
             _nonneg(key, getattr(self, key))
+        if not isinstance(self.hold_open, bool):
+            raise ConfigError(f"hold_open must be true or false, got {self.hold_open!r}")
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        """The options beyond the paper's rule this profile turns on (empty: the headline rule)."""
+        return tuple(n for n, on in (("hold_open", self.hold_open), ("position_taper", self.position_taper_m > 0)) if on)
 
 
 @dataclass(frozen=True)
@@ -382,7 +402,9 @@ def _top(data: Any, fname: str, allowed: set[str]) -> dict:
 
 
 def load_gain_profiles(path: str | Path | None = None) -> dict[str, GainProfile]:
-    """All profiles of ``gains.yaml`` (``profiles: {name: {position, approach, roll_max, gripper}}``)."""
+    """All profiles of ``gains.yaml`` (``profiles: {name: {position, approach, roll_max, gripper,
+    [options]}}``); ``extends: OTHER`` starts a profile from another one's values (an option row
+    on a head's calibrated gains)."""
     p = _config_path("gains.yaml", path)
     data = _top(_read_yaml(p), p.name, {"profiles"})
     profiles = data.get("profiles")
@@ -394,6 +416,11 @@ def load_gain_profiles(path: str | Path | None = None) -> dict[str, GainProfile]
             raise ConfigError(f"{p.name}: profiles.{name} must be a mapping")
         if "name" in body:
             raise ConfigError(f"{p.name}: profiles.{name}.name: the profile name is its key")
+        base = body.get("extends")
+        if base is not None:
+            if base not in profiles or not isinstance(profiles[base], dict) or "extends" in profiles[base]:
+                raise ConfigError(f"{p.name}: profiles.{name}.extends: {base!r} is not a profile without extends")
+            body = {**profiles[base], **{k: v for k, v in body.items() if k != "extends"}}
         out[str(name)] = from_mapping(GainProfile, {"name": str(name), **body}, f"{p.name}: profiles.{name}")
     return out
 

@@ -36,7 +36,10 @@ reference position is frozen at its last open-hand value while the fingers are c
 grasping o_B does not carry T* away with the hand.
 
 The schedule issues no motor command: each step returns which channels are active with which
-gains, the current position target and R*, and the errors for the status topic.
+gains, the current position target and R*, and the errors for the status topic. It is also what
+keeps Eq. 16's two cases apart (gripper alone in RELEASE, position/orientation otherwise); only a
+gain profile's options beyond the paper (:class:`causeway_core.config.GainProfile`: ``hold_open``
+adds the gripper channel to the return, ``position_taper_m`` tapers α_p) change that.
 """
 
 from __future__ import annotations
@@ -185,6 +188,13 @@ class EngagementSchedule:
             return False
         return g.holding or self.task.has_grasp
 
+    def _holds_open_on_return(self) -> bool:
+        """The ``hold_open`` option applies: open branch of a pick-and-place task whose T* has
+        the hand open."""
+        assert self.task is not None and self.targets is not None
+        return (self._branch == OPEN_PHASE and self.task.has_grasp
+                and self.targets[OPEN_PHASE].gripper_label == "open")
+
     def _holds_target_object(self, g: GripperState) -> bool:
         assert self.task is not None
         return self.task.has_grasp and g.holding and g.held_object == self.task.manipulated_object
@@ -330,9 +340,13 @@ class EngagementSchedule:
             gains["gripper"] = gp.gripper
         elif phase in _ACTIVE:
             gains["position"] = gp.position
+            if gp.position_taper_m > 0 and e_p is not None:  # option: tapered like Eq. 15
+                gains["position"] = gp.position * min(1.0, float(np.linalg.norm(e_p)) / gp.position_taper_m)
             gains["approach"] = gp.approach
             if phase is not Phase.DWELL:
                 gains["roll"] = roll_gain(r, gp.roll_max, cfg.roll_kappa_rad, cfg.roll_deadband_rad)
+                if gp.hold_open and self._holds_open_on_return():  # option: oppose premature closures
+                    gains["gripper"] = gp.gripper
         gains = {c: float(v) for c, v in gains.items() if v > 0.0 and math.isfinite(v)}
         position_target = np.array(ref) if (phase in _ACTIVE and ref is not None) else None
         out = ScheduleStep(

@@ -36,3 +36,15 @@ profiles:
     approach: 0.5
     roll_max: 0.3
     gripper: 1.0
+  # Options beyond the paper's rule (config.GainProfile): each is evaluated as its own row, never
+  # as the headline Causeway. hold_open: the gripper channel joins the return to an open-hand T*
+  # of a pick-and-place task; position_taper_m: α_p · min(1, |e_p| / κ_p).
+  flow_hold_open:
+    extends: flow
+    hold_open: true
+  parallel_hold_open:
+    extends: parallel
+    hold_open: true
+  diffusion_hold_open:
+    extends: diffusion
+    hold_open: true

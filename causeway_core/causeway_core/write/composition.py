@@ -27,12 +27,13 @@ CHANNELS: tuple[str, ...] = ("position", "approach", "roll", "gripper")
 def compose_delta(directions: Mapping[str, Any], gains: Mapping[str, float]) -> Any:
     """Eq. 16: ``δ_t = Σ_{c ∈ gains} gains[c] · directions[c]``.
 
-    Only the channels named in ``gains`` contribute (the schedule leaves inactive ones out), so
-    the release case is ``gains == {"gripper": α_g}`` and the return case any subset of
-    ``{"position", "approach", "roll"}``. Raises ``ValueError`` when ``gains`` is empty (the write
-    is off: do not call), names an unknown channel, mixes the gripper channel with the others
-    (Eq. 16 keeps release separate), holds a negative or non-finite gain, or when a needed
-    direction is missing or the directions' shapes differ.
+    Only the channels named in ``gains`` contribute (the schedule leaves inactive ones out): the
+    release case is ``gains == {"gripper": α_g}`` and the return case any subset of
+    ``{"position", "approach", "roll"}`` (which case applies is the schedule's rule; a gain
+    profile's ``hold_open`` option adds the gripper channel to the return). Raises ``ValueError``
+    when ``gains`` is empty (the write is off: do not call), names an unknown channel, holds a
+    negative or non-finite gain, or when a needed direction is missing or the directions' shapes
+    differ.
     """
     gains = check_gains(gains)
     missing = [c for c in gains if c not in directions]
@@ -60,18 +61,12 @@ def compose_delta(directions: Mapping[str, Any], gains: Mapping[str, float]) -> 
 
 def check_gains(gains: Mapping[str, float]) -> dict[str, float]:
     """The gains of Eq. 16 as floats, in :data:`CHANNELS` order; ``ValueError`` when empty (the write
-    is off), naming an unknown channel, mixing the gripper channel with the others (release is
-    separate), or holding a negative or non-finite gain."""
+    is off), naming an unknown channel, or holding a negative or non-finite gain."""
     if not gains:
         raise ValueError("compose_delta: no active channel in gains (the write is off)")
     unknown = [c for c in gains if c not in CHANNELS]
     if unknown:
         raise ValueError(f"compose_delta: unknown channel(s) {unknown}; expected names in {CHANNELS}")
-    if "gripper" in gains and len(gains) > 1:
-        raise ValueError(
-            "compose_delta: the gripper channel is used alone during release (Eq. 16); got "
-            f"channels {sorted(gains)}"
-        )
     out = {}
     for channel in CHANNELS:
         if channel not in gains:

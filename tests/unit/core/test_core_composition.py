@@ -35,6 +35,13 @@ def test_only_channels_in_gains_contribute():
     np.testing.assert_allclose(compose_delta(d, {"position": 1.0}), d["position"])
 
 
+def test_gripper_with_the_return_channels_is_their_sum():
+    """The hold_open option's case (the schedule decides when; composition only sums)."""
+    d = dirs()
+    np.testing.assert_allclose(compose_delta(d, {"position": 2.0, "gripper": 0.5}),
+                               2.0 * d["position"] + 0.5 * d["gripper"])
+
+
 def test_works_on_torch_tensors_too():
     torch = pytest.importorskip("torch")
     d = {k: torch.tensor(v) for k, v in dirs(3).items()}
@@ -48,7 +55,6 @@ def test_works_on_torch_tensors_too():
     [
         ({}, "no active channel"),
         ({"wrist": 1.0}, "unknown channel"),
-        ({"gripper": 1.0, "position": 1.0}, "alone during release"),
         ({"position": -1.0}, "position"),
         ({"position": float("nan")}, "position"),
         ({"position": True}, "position"),

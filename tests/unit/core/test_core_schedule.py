@@ -3,6 +3,8 @@ branch, dwell expiry, early handoff, BARE cases, roll taper in the gains."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from core_synth import CONTACT_OFFSET, R_DOWN, pick_place_demo
@@ -281,3 +283,28 @@ def test_press_task_keeps_a_closed_empty_hand_but_releases_a_held_object():
     s2 = EngagementSchedule(LIB["button"], BUTTON_TARGETS, GAINS, CFG, None)
     out = s2.step(FAR, R_DOWN, g, dict(held, button=BUTTON))
     assert out.phase is Phase.RELEASE and dict(out.gains) == {"gripper": GAINS.gripper}
+
+
+def test_hold_open_option_adds_the_gripper_channel_to_the_open_return_only():
+    """hold_open: PREPOINT/APPROACH of a pick-and-place target with an open T* carry α_g too;
+    the dwell (where the policy may grasp) and a press task do not; the default profile never."""
+    hold = dataclasses.replace(GAINS, hold_open=True)
+    s = EngagementSchedule(LIB["plate"], TARGETS, hold, CFG, None)
+    out = s.step(FAR, R_DOWN, OPEN, OBJ)
+    assert out.phase is Phase.PREPOINT and out.gains["gripper"] == GAINS.gripper and "position" in out.gains
+    assert s.step(P0, R_DOWN, OPEN, OBJ).phase is Phase.APPROACH
+    out = s.step(P_STAR + [0, 0, 0.01], R_DOWN, OPEN, OBJ)
+    assert out.phase is Phase.DWELL and "gripper" not in out.gains
+    assert "gripper" not in sched().step(FAR, R_DOWN, OPEN, OBJ).gains
+    b = EngagementSchedule(LIB["button"], BUTTON_TARGETS, hold, CFG, None)
+    assert "gripper" not in b.step(FAR, R_DOWN, OPEN, dict(OBJ, button=BUTTON)).gains
+
+
+def test_position_taper_option_scales_the_position_gain_near_its_target():
+    taper = dataclasses.replace(GAINS, position_taper_m=0.05)
+    s = EngagementSchedule(LIB["plate"], TARGETS, taper, CFG, None)
+    assert s.step(FAR, R_DOWN, OPEN, OBJ).gains["position"] == GAINS.position  # far: untapered
+    s.step(P0, R_DOWN, OPEN, OBJ)  # p0 reached: target p*
+    out = s.step(P_STAR + [0, 0, 0.02], R_DOWN, OPEN, OBJ)
+    assert out.gains["position"] == pytest.approx(GAINS.position * 0.02 / 0.05)
+    assert taper.options == ("position_taper",) and GAINS.options == ()
