@@ -219,6 +219,48 @@ def switch_table(records: list[dict], library, same_object: bool) -> list[dict]:
     return rows
 
 
+def per_target_rows(records: list[dict], library, scratch: dict) -> list[dict]:
+    """Cross-object switch success per (policy, target, method), each timing (k, n) pooled over
+    sources, states and rollouts, beside ρ_B (k, n) from the file's from-scratch trials."""
+    from causeway_core.eval.trials import same_object as is_same
+
+    acc: dict[tuple[str, str, str], dict] = defaultdict(lambda: defaultdict(lambda: [0, 0]))
+    for s, res in _ok(records, "switch"):
+        if is_same(library, s["source"], s["target"]):
+            continue
+        a = acc[(s["policy"], s["target"], s["method"])]
+        for key in (s["timing"], "all"):
+            a[key][0] += int(res["success"])
+            a[key][1] += 1
+    order = list(library)
+    rows = []
+    for (policy, target, method), a in sorted(acc.items(), key=lambda kv: (kv[0][0], order.index(kv[0][1]),
+                                                                           METHODS.index(kv[0][2]))):
+        rows.append({"policy": policy, "target": target, "method": method, "scratch": tuple(scratch.get((policy, target), (0, 0))),
+                     **{t: tuple(a[t]) for t in (*TIMINGS, "all")}})
+    return rows
+
+
+def per_target_markdown(rows: list[dict]) -> str:
+    """The per-target table, with each rate over ρ_B (the paper's premise: Placement at T*
+    recovers ρ_B, target ≥ 0.9 ρ_B at steps 30 and 60)."""
+    lines = ["### Per target (cross-object pairs)\n\n",
+             "Success (%) per target task B, pooled over sources; ρ_B from this file's from-scratch trials; "
+             "÷ρ_B = the rate at steps 30 / 60 over ρ_B.\n\n",
+             "| policy | target | method | Step 30 | Step 60 | After | all | ρ_B | ÷ρ_B (30 / 60) |\n",
+             "|---|---|---|---|---|---|---|---|---|\n"]
+    for r in rows:
+        ks, ns = r["scratch"]
+        ratio = MISSING
+        if ns and ks:
+            parts = [f"{(r[t][0] / r[t][1]) / (ks / ns):.2f}" if r[t][1] else MISSING for t in ("30", "60")]
+            ratio = " / ".join(parts)
+        lines.append(f"| {r['policy']} | {r['target']} | {r['method']} | "
+                     + " | ".join(f"{r[t][0]}/{r[t][1]}" if r[t][1] else MISSING for t in (*TIMINGS, "all"))
+                     + f" | {_cell(ks, ns)} | {ratio} |\n")
+    return "".join(lines)
+
+
 def table_markdown(rows: list[dict], title: str) -> str:
     head = "| Policy | Method | Step 30 | Step 60 | After | Avg. | Reach | Fin∣R |\n|---|---|---|---|---|---|---|---|\n"
     lines = [f"### {title}\n", "Success (%) with 95 % Wilson interval and trial count per cell; Avg. = mean of "
@@ -488,6 +530,9 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "", al
             write_csv(rows, csv_path, "same_object" if same else "cross_object")
         elif any(r["spec"]["kind"] == "switch" for r in records):
             md.append(f"\n### {title}\n\nNo trials of these pairs in this file.\n")
+    targets = per_target_rows(records, library, scratch)
+    if targets:
+        md.append("\n" + per_target_markdown(targets))
     figs = []
     handoffs = handoff_groups(records)
     if handoffs:

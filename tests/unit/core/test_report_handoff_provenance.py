@@ -49,3 +49,14 @@ def test_old_records_without_provenance_say_so(tmp_path):
                                                   "result": {"success": False, "reached": False}}) + "\n")
     md = build_report(tmp_path / "r.jsonl", tmp_path).read_text()
     assert "| flow | unrecorded | unrecorded | unrecorded | 1 |" in md and "State at handoff" not in md
+
+
+def test_per_target_table_sets_placement_against_rho_b(tmp_path):
+    f = ResultsFile(tmp_path / "r.jsonl")
+    prov = {"bundle_digest": "b1", "code_digest": "c0de", "target_rule": ["visited-medoid-v2"]}
+    for k in range(4):  # rho_button = 4/4; placement into the button at step 30: 3/4
+        f.append(TrialSpec("scratch", "flow", "bare", None, "button", "scratch", k, 0), {"success": True, **prov})
+        f.append(TrialSpec("switch", "flow", "placement", "corn", "button", "30", k, 0),
+                 {"success": k < 3, "reached": True, **prov})
+    md = build_report(tmp_path / "r.jsonl", tmp_path).read_text()
+    assert "| flow | button | placement | 3/4 | – | – | 3/4 | 100.0 [51, 100] (n=4) | 0.75 / – |" in md
