@@ -36,10 +36,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -70,6 +71,32 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
     ("noise_seed", 0, "base seed of the decoding noise (chunk n after an instruction: chunk_seed(noise_seed, n))"),
 )
+# Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
+# stops the node at start with the parameter's name and range. The stale watchdogs stay within
+# what can still stop an arm in time (a 1e9 ms watchdog is none) and above one 100 Hz tick.
+BOUNDS: dict[str, tuple[float, float]] = {
+    "control_rate_hz": (1.0, 100.0),
+    "n_action_steps": (0, 1000),
+    "stale_joint_states_ms": (10.0, 1000.0),
+    "stale_images_ms": (10.0, 2000.0),
+    "status_rate_hz": (0.1, 50.0),
+    "noise_seed": (0, 2**31 - 1),
+}
+METHODS = ("causeway", "bare")
+
+
+def descriptor(name: str, default, text: str) -> ParameterDescriptor:
+    """Read-only (the node reads every parameter once, at start: a later change would not apply),
+    with the range of ``BOUNDS``."""
+    d = ParameterDescriptor(description=text, read_only=True)
+    if name in BOUNDS:
+        lo, hi = BOUNDS[name]
+        if isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        d.additional_constraints = f"{lo} <= {name} <= {hi}"
+    return d
 
 
 def load_controller(path, device: str = "cpu", gain_profile: str | None = None, method: str = "causeway",
@@ -105,8 +132,10 @@ class PolicyNode(Node):
     def __init__(self, controller_factory=None) -> None:
         super().__init__("policy_node")
         for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
+            self.declare_parameter(name, default, descriptor(name, default, text))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
+        if p("method") not in METHODS:
+            raise ValueError(f"parameter method must be one of {list(METHODS)}, got {p('method')!r}")
         self.dt = 1.0 / float(p("control_rate_hz"))
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
@@ -311,6 +340,7 @@ class PolicyNode(Node):
         with self._lock:
             cursor = self._cursor
         if self.controller.instruction is None:
+            self._holding_reason = None  # inputs fresh, nothing to do: idle (a start-up hold is over)
             return
         if cursor is None or cursor.index >= len(cursor.chunk):
             if cursor is not None:
@@ -458,7 +488,11 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = None
     try:
-        node = PolicyNode()
+        try:
+            node = PolicyNode()
+        except (ParameterException, ValueError) as exc:  # a parameter out of range, a bad bundle: say which
+            print(f"policy_node: refusing to start: {exc}", file=sys.stderr)
+            return 2
         rclpy.spin(node)
     except KeyboardInterrupt:
         pass

@@ -37,7 +37,8 @@ from typing import Any
 
 import rclpy
 import yaml
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -74,6 +75,30 @@ PARAMETER_DESCRIPTIONS: dict[str, str] = {
     "gripper_deadband_pulse": "send a new gripper target only when it moved by at least this (pulses)",
     "startup_timeout_s": "time for the arm to report ready after set_mode(1), set_state(0) (s)",
 }
+
+
+# Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
+# stops the node at start with the parameter's name and range (the SDK's servo mode takes up to
+# 250 Hz; a stale-command watchdog beyond 5 s would let one unrefreshed trajectory run on).
+# Every parameter is read once, at start, so all are read-only (a later change would not apply).
+BOUNDS: dict[str, tuple[float, float]] = {
+    "servo_rate_hz": (1.0, 250.0),
+    "joint_state_rate_hz": (1.0, 250.0),
+    "gripper_rate_hz": (0.5, 50.0),
+    "stale_command_ms": (20.0, 5000.0),
+    "gripper_speed_rpm": (1.0, 5000.0),
+    "gripper_deadband_pulse": (0.0, 850.0),
+    "startup_timeout_s": (0.1, 60.0),
+}
+
+
+def descriptor(name: str, default, text: str) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    if name in BOUNDS:
+        lo, hi = BOUNDS[name]
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        d.additional_constraints = f"{lo} <= {name} <= {hi}"
+    return d
 
 
 def yaml_defaults(path=None) -> dict[str, Any]:
@@ -116,7 +141,7 @@ class XArmDriverNode(Node):
         super().__init__(NODE_NAME)
         defaults = yaml_defaults()
         for name, text in PARAMETER_DESCRIPTIONS.items():
-            self.declare_parameter(name, defaults[name], ParameterDescriptor(description=text))
+            self.declare_parameter(name, defaults[name], descriptor(name, defaults[name], text))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
         self.config = XArmDriverConfig(
             robot_ip=str(p("robot_ip")),
@@ -274,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     except (SdkFault, ValueError, FileNotFoundError) as exc:
         (node.get_logger().error if node else print)(f"xarm_driver: {exc}")
         code = 1
+    except ParameterException as exc:  # a parameter out of range: say which
+        print(f"xarm_driver: refusing to start: {exc}", file=sys.stderr)
+        code = 2
     finally:
         if node is not None:
             node.close()

@@ -31,9 +31,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
+from rclpy.exceptions import ParameterException  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Pose  # noqa: E402
-from rcl_interfaces.msg import ParameterDescriptor  # noqa: E402
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -67,6 +68,30 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("status_rate_hz", 2.0, "/sim/task_status rate"),
     ("real_time_factor", 1.0, "sim seconds per wall second (0 = as fast as possible)"),
 )
+# Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
+# stops the node at start with the parameter's name and range. Every parameter is read once, at
+# start, so all are read-only (a later change would not apply).
+BOUNDS: dict[str, tuple[float, float]] = {
+    "init_index": (0, 7),
+    "seed": (0, 2**31 - 1),
+    "camera_rate_hz": (0.1, 60.0),
+    "joint_state_rate_hz": (1.0, 1000.0),
+    "objects_rate_hz": (0.1, 100.0),
+    "status_rate_hz": (0.1, 50.0),
+    "real_time_factor": (0.0, 100.0),
+}
+
+
+def descriptor(name: str, default, text: str) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    if name in BOUNDS:
+        lo, hi = BOUNDS[name]
+        if isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        d.additional_constraints = f"{lo} <= {name} <= {hi}"
+    return d
 
 
 def _stamp(t: float) -> Time:
@@ -91,8 +116,10 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_node")
         for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
+            self.declare_parameter(name, default, descriptor(name, default, text))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
+        if p("task") not in TASKS:
+            raise ValueError(f"parameter task must be one of {list(TASKS)}, got {p('task')!r}")
         self.render = bool(p("render"))
         self.world = SimWorld(render=self.render)
         tick = 1.0 / float(p("joint_state_rate_hz"))
@@ -247,7 +274,11 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = None
     try:
-        node = SimNode()
+        try:
+            node = SimNode()
+        except (ParameterException, ValueError) as exc:  # a parameter out of range: say which
+            print(f"sim_node: refusing to start: {exc}", file=sys.stderr)
+            return 2
         wall0, sim0 = time.monotonic(), node.t
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.0)

@@ -394,6 +394,7 @@ class _OfflineNode:
         except KeyError:
             return self._hold("missing_objects")
         if self.ctl.instruction is None:
+            self.holding = None  # idle with fresh inputs: a start-up hold is over (PolicyNode)
             return None
         cursor = self.cursor
         if cursor is None or cursor.index >= len(cursor.chunk):
