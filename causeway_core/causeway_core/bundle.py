@@ -19,6 +19,7 @@ another one as ``adapter:`` (a user's own policy class; the module must be impor
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 from collections.abc import Sequence
@@ -27,8 +28,8 @@ from pathlib import Path
 
 import yaml
 
-from causeway_core.config import BasinConfig, GainProfile, load_gain_profile
-from causeway_core.reentry import ReentryLibrary
+from causeway_core.config import BasinConfig, GainProfile, Neighbourhood, ScheduleConfig, load_gain_profile
+from causeway_core.reentry import ReentryLibrary, load_tolerances
 from causeway_core.tasks import TaskLibrary
 
 # config.json "type" → "module:function" building the FrozenPolicy as function(path, device).
@@ -46,6 +47,12 @@ class PolicyBundle:
     gains: GainProfile
     gain_profile: str
     n_action_steps: int  # actions executed per decoded chunk (config.json's, module docstring)
+    basin_config: BasinConfig  # basin.yaml's, with the bundle's measured tolerances if it has them
+    neighbourhood: Neighbourhood | None = None  # the measured handoff neighbourhood (None: schedule.yaml's)
+
+    def schedule_config(self, base: ScheduleConfig) -> ScheduleConfig:
+        """``base`` with the bundle's measured handoff neighbourhood, if it has one."""
+        return base if self.neighbourhood is None else dataclasses.replace(base, neighbourhood=self.neighbourhood)
 
 
 def _resolve(target: str):
@@ -111,12 +118,23 @@ def load_bundle(
         raise ValueError(f"{path / 'causeway.yaml'}: unknown keys {unknown}")
     build = _resolve(meta.get("adapter") or ADAPTERS[policy_type(path)])
     policy = build(path, device=device, **dict(meta.get("adapter_options") or {}))
+    basin_config, neighbourhood = with_measured_tolerances(path, basin_config)
     reentry = ReentryLibrary.load(path / "reentry", library, basin_config)
     name = gain_profile or meta.get("gain_profile")
     if not name:
         raise ValueError(f"{path}: no gain profile (pass one or set gain_profile in causeway.yaml)")
     n_action_steps = bundle_n_action_steps(path, policy.chunk_length)
-    return PolicyBundle(path, policy, reentry, load_gain_profile(name), name, n_action_steps)
+    return PolicyBundle(path, policy, reentry, load_gain_profile(name), name, n_action_steps, basin_config,
+                        neighbourhood)
+
+
+def with_measured_tolerances(path: str | Path, basin_config: BasinConfig) -> tuple[BasinConfig, Neighbourhood | None]:
+    """``basin_config`` with the bundle's measured S_B(g) tolerances, and its handoff neighbourhood
+    (``reentry/tolerances.yaml``; unchanged and None when the bundle has none)."""
+    measured = load_tolerances(Path(path) / "reentry")
+    if measured is None:
+        return basin_config, None
+    return dataclasses.replace(basin_config, tolerances=measured[0]), measured[1]
 
 
 def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str,
@@ -165,7 +183,7 @@ def retarget_bundle(path: str | Path) -> ReentryLibrary:
     from causeway_core.tasks import load_task_library
 
     folder = Path(path) / "reentry"
-    basin_config = load_basin_config()
+    basin_config, _ = with_measured_tolerances(path, load_basin_config())
     basins = ReentryLibrary.load_basins(folder, load_task_library(), basin_config)
     reentry = ReentryLibrary.from_basins(basins, load_schedule_config().target_rule)
     reentry.save(folder)

@@ -20,13 +20,44 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.config import BasinConfig, ScheduleConfig, TargetRuleConfig
+from causeway_core.config import BasinConfig, BasinTolerances, Neighbourhood, ScheduleConfig, TargetRuleConfig
 from causeway_core.state import DemonstratedSet, Demonstration, EntryBasin, GripperState, object_centric_state
 from causeway_core.targets import TargetRuleError, TaskTargets, target_from_set
 from causeway_core.tasks import TaskLibrary
 
 TARGETS_FILE = "targets.yaml"
 SETS_FILE = "demonstrated_sets.npz"
+TOLERANCES_FILE = "tolerances.yaml"
+_BANDS = ("position_m", "approach_axis_deg", "roll_positive_rad", "roll_negative_rad")
+
+
+def save_tolerances(folder: str | Path, measured: Mapping) -> Path:
+    """Write a head's measured S_B(g) tolerances (:func:`causeway_core.eval.tolerances.measured_tolerances`)."""
+    path = Path(folder) / TOLERANCES_FILE
+    tolerances_from(measured)  # valid bands only
+    path.write_text(yaml.safe_dump(dict(measured), sort_keys=False))
+    return path
+
+
+def tolerances_from(measured: Mapping) -> tuple[BasinTolerances, Neighbourhood]:
+    """(S_B(g) tolerances, handoff neighbourhood) of measured bands: the neighbourhood takes the
+    position and approach bands (Sec. IV-A: a local neighbourhood of T* inside S_B(g))."""
+    missing = [k for k in _BANDS if k not in measured]
+    if missing:
+        raise ValueError(f"measured tolerances lack {missing}")
+    basin = BasinTolerances(**{k: float(measured[k]) for k in _BANDS})
+    return basin, Neighbourhood(position_m=basin.position_m, approach_axis_deg=basin.approach_axis_deg)
+
+
+def load_tolerances(folder: str | Path) -> tuple[BasinTolerances, Neighbourhood] | None:
+    """The bundle's measured tolerances, or None (basin.yaml's / schedule.yaml's defaults apply)."""
+    path = Path(folder) / TOLERANCES_FILE
+    if not path.is_file():
+        return None
+    try:
+        return tolerances_from(yaml.safe_load(path.read_text()) or {})
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"{path}: {e}") from e
 
 
 @dataclass(frozen=True)

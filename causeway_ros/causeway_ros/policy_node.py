@@ -115,7 +115,7 @@ def load_controller(path, device: str = "cpu", gain_profile: str | None = None, 
     config = ControllerConfig(method=method, n_action_steps=resolve_n_action_steps(n_action_steps, bundle),
                               control_dt=control_dt, cameras=cameras)
     controller = CausewayController(bundle.policy, XArm6Kinematics(), library, bundle.reentry, bundle.gains,
-                                    load_schedule_config(), basin, config)
+                                    bundle.schedule_config(load_schedule_config()), bundle.basin_config, config)
     return controller, bundle
 
 

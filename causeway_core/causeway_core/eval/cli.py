@@ -88,6 +88,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
             _pairs_arg(p)
         if name == "gate":
             p.add_argument("--site-out", default=None, help="YAML file for the chosen write site")
+    measure = sub.add_parser("measure-tolerances",
+                             help="write a head's S_B(g) tolerances, read off its tolerance sweep, into its bundle")
+    measure.add_argument("--bundle", required=True, help="policy bundle folder to write reentry/tolerances.yaml into")
+    measure.add_argument("--results", required=True, help="results file holding `causeway eval tolerance` trials")
+    measure.add_argument("--label", required=True, help="the head's label in that file")
     dev = sub.add_parser("make-dev-bundle", help="bundle with an UNTRAINED SimVLA (development/CI only)")
     dev.add_argument("out")
     dev.add_argument("--head", default="flow", choices=("parallel", "flow", "diffusion"))
@@ -170,6 +175,18 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0].startswith("--") and argv[0] != "--help":  # `causeway eval --bundle ...` = run
         argv = ["run", *argv]
     args = parse_args(argv)
+    if args.command == "measure-tolerances":
+        from causeway_core.eval.tolerances import write_measured_tolerances
+
+        try:
+            m = write_measured_tolerances(args.bundle, args.results, args.label)
+        except ValueError as e:
+            raise SystemExit(f"causeway eval measure-tolerances: {e}") from None
+        print(f"{args.label}: reference level {m['reference_level']:.2f} ({m['reference_trials']} placements at T*); "
+              f"position {1000 * m['position_m']:.0f} mm, approach {m['approach_axis_deg']:.0f} deg, roll "
+              f"+{m['roll_positive_rad']:.2f} / -{m['roll_negative_rad']:.2f} rad (resolved: {m['resolved']}); "
+              f"wrote {Path(args.bundle) / 'reentry' / 'tolerances.yaml'} and re-made T*")
+        return 0
     if args.command == "make-dev-bundle":
         from causeway_core.eval.demos import make_dev_bundle
 

@@ -53,9 +53,10 @@ class EvalContext:
         return self.spec.config
 
 
-#: What a bundle's digest covers (those present): the weights, their configs, T*, M_B, the gains.
+#: What a bundle's digest covers (those present): the weights, their configs, T*, M_B, the
+#: measured tolerances, the gain profile's name.
 BUNDLE_FILES = ("config.json", "model.safetensors", "causeway.yaml", "reentry/targets.yaml",
-                "reentry/demonstrated_sets.npz")
+                "reentry/demonstrated_sets.npz", "reentry/tolerances.yaml")
 
 
 def _digest(paths) -> str:
@@ -104,9 +105,8 @@ def build_context(spec: ContextSpec) -> EvalContext:
 
     torch.set_num_threads(1)  # determinism across processes, and fair sharing of the cores
     library = load_task_library()
-    basin_config = load_basin_config()
-    schedule_config = load_schedule_config()
-    bundle, notes = load_policy_bundle(spec.bundle, library, basin_config, spec.device, spec.gain_profile)
+    bundle, notes = load_policy_bundle(spec.bundle, library, load_basin_config(), spec.device, spec.gain_profile)
+    basin_config, schedule_config = bundle.basin_config, bundle.schedule_config(load_schedule_config())
     world = SimWorld(render=True)
     size = spec.config.render.size
     if size is not None:
