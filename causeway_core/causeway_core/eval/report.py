@@ -22,8 +22,9 @@ Handoff states (:mod:`causeway_core.eval.handoff`): per policy × method, the st
 was handed, completed vs failed trials (table of medians and a strip plot per component).
 
 Provenance: which bundle, code version and T* rule each label's trials ran; a file in which one
-label's trials come from different ones is refused unless ``--allow-mixed`` (then the report
-says so), so no table pools them silently.
+label's trials come from different bundles or T* rules is refused unless ``--allow-mixed`` (then
+the report says so), and different code versions under one label are pooled with a warning — no
+table pools them silently.
 """
 
 from __future__ import annotations
@@ -450,15 +451,15 @@ def provenance_rows(records: list[dict]) -> list[dict]:
     return [{"policy": k[0], **dict(zip(PROVENANCE_KEYS, k[1:])), "trials": n} for k, n in sorted(counts.items())]
 
 
-def mixed_labels(rows: list[dict]) -> list[str]:
-    """Policy labels whose trials come from more than one bundle, code version or T* rule."""
+def mixed_labels(rows: list[dict], keys: tuple[str, ...] = ("bundle_digest", "target_rule")) -> list[str]:
+    """Policy labels whose trials differ in any of ``keys`` (default: the bundle or the T* rule)."""
     seen: dict[str, set] = defaultdict(set)
     for r in rows:
-        seen[r["policy"]].add(tuple(r[k] for k in PROVENANCE_KEYS))
+        seen[r["policy"]].add(tuple(r[k] for k in keys))
     return sorted(p for p, versions in seen.items() if len(versions) > 1)
 
 
-def provenance_markdown(rows: list[dict], mixed: list[str]) -> str:
+def provenance_markdown(rows: list[dict], mixed: list[str], mixed_code: list[str]) -> str:
     lines = ["### Provenance\n\n",
              "Which bundle (digest of its weights, configs, T* and M_B), code (digest of causeway_core, "
              "sim_bridge and hardware_config/config) and T* rule each label's trials ran.\n\n",
@@ -466,8 +467,11 @@ def provenance_markdown(rows: list[dict], mixed: list[str]) -> str:
     lines += [f"| {r['policy']} | {r['bundle_digest']} | {r['code_digest']} | {r['target_rule']} | {r['trials']} |\n"
               for r in rows]
     if mixed:
-        lines.append(f"\n**Mixed versions** under {', '.join(mixed)} (report made with --allow-mixed): their tables "
-                     "pool trials of different bundles or code.\n")
+        lines.append(f"\n**Mixed bundles** under {', '.join(mixed)} (report made with --allow-mixed): their tables "
+                     "pool trials of different bundles or T* rules.\n")
+    if mixed_code:
+        lines.append(f"\n**Mixed code versions** under {', '.join(mixed_code)}: their trials ran different code "
+                     "(rows above); the tables pool them.\n")
     return "".join(lines)
 
 
@@ -484,9 +488,9 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "", al
     provenance = provenance_rows(records)
     mixed = mixed_labels(provenance)
     if mixed and not allow_mixed:
-        raise SystemExit(f"{results}: the trials of {', '.join(mixed)} come from more than one bundle, code version "
-                         "or T* rule (see each record's bundle_digest / code_digest / target_rule); split the file, "
-                         "or pass --allow-mixed to pool them with a warning in the report")
+        raise SystemExit(f"{results}: the trials of {', '.join(mixed)} come from more than one bundle or T* rule "
+                         "(see each record's bundle_digest / target_rule); split the file, or pass --allow-mixed to "
+                         "pool them with a warning in the report")
     dev = any(r["result"].get("dev_untrained") for r in records)
     errors = sum(1 for r in records if "error" in r["result"])
     stamp = " — UNTRAINED dev policy: NOT RESULTS" if dev else ""
@@ -507,7 +511,7 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "", al
             m = json.loads(line)
             where = m["backend"] if m["backend"] == "serial" else f"{m['backend']} x{m['workers']}"
             md.append(f"- `{m['command']}` (git {str(m.get('git_commit'))[:10]}, {where}, {m.get('device', 'cpu')})\n")
-    md.append("\n" + provenance_markdown(provenance, mixed))
+    md.append("\n" + provenance_markdown(provenance, mixed, mixed_labels(provenance, ("code_digest",))))
     scratch = scratch_counts(records)
     if scratch:
         md.append("\n" + scratch_markdown(scratch, list(library)))

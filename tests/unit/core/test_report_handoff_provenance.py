@@ -40,7 +40,16 @@ def test_a_label_mixing_bundles_is_refused_unless_allowed(tmp_path):
     with pytest.raises(SystemExit, match="flow come from more than one bundle"):
         build_report(tmp_path / "r.jsonl", tmp_path)
     md = build_report(tmp_path / "r.jsonl", tmp_path, allow_mixed=True).read_text()
-    assert "**Mixed versions** under flow" in md and "| flow | b2 |" in md
+    assert "**Mixed bundles** under flow" in md and "| flow | b2 |" in md
+
+
+def test_mixed_code_versions_are_pooled_and_said(tmp_path):
+    _write(tmp_path / "r.jsonl", [(True, 5.0, "b1")])
+    spec = TrialSpec("switch", "flow", "causeway", "plate", "button", "30", 7, 0)
+    ResultsFile(tmp_path / "r.jsonl").append(spec, {"success": False, "reached": False, "bundle_digest": "b1",
+                                                    "code_digest": "newer", "target_rule": ["visited-medoid-v2"]})
+    md = build_report(tmp_path / "r.jsonl", tmp_path).read_text()
+    assert "**Mixed code versions** under flow" in md and "| flow | b1 | newer |" in md
 
 
 def test_old_records_without_provenance_say_so(tmp_path):
