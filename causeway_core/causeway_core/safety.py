@@ -9,7 +9,8 @@ margin instead of stopping dead a hair before it).
 
 Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
 ``joint_step``, ``joint_velocity``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
-``stale_images``, ``missing_objects``, ``stopped``, ``bad_chunk``, ``ik_failed``.
+``stale_images``, ``missing_objects``, ``stopped``, ``bad_chunk``, ``ik_failed``,
+``unknown_instruction`` (an instruction naming no task, where the node holds on it).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ CAUSES = (
     "stopped",
     "bad_chunk",
     "ik_failed",
+    "unknown_instruction",
 )
 
 

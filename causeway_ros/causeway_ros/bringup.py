@@ -75,7 +75,10 @@ class StackSpec:
                              "real_time_factor": self.real_time_factor}, logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
-            "use_sim_time": self.sim, **self.extra_policy_params,
+            "use_sim_time": self.sim,
+            # the sim keeps the islands study's behaviour: unknown text runs the bare policy
+            **({"unknown_instruction": "bare"} if self.sim else {}),
+            **self.extra_policy_params,
         }
         if self.instruction:  # '-p initial_instruction:=' (empty) is not a value rcl can parse
             policy_params["initial_instruction"] = self.instruction

@@ -21,7 +21,8 @@ re-decodes the same chunks offline. A seed from the observation stamp would not 
 
 Holding (a one-point trajectory to the last measured joints, reached in one control period:
 Jazzy's JointTrajectoryController discards an empty trajectory) happens on
-stale joint states or images, on a non-finite chunk, when the chunk runs out, and between
+stale joint states or images, on an instruction that names no task (``unknown_instruction: hold``,
+the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out, and between
 ``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
 cause.
 """
@@ -70,6 +71,9 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
     ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
     ("noise_seed", 0, "base seed of the decoding noise (chunk n after an instruction: chunk_seed(noise_seed, n))"),
+    ("unknown_instruction", "hold", "hold: an instruction naming no task of the library holds the arm until a "
+                                    "known one comes (the robot); bare: run the bare policy on it (the sim's "
+                                    "islands study)"),
 )
 # Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
 # stops the node at start with the parameter's name and range. The stale watchdogs stay within
@@ -83,6 +87,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "noise_seed": (0, 2**31 - 1),
 }
 METHODS = ("causeway", "bare")
+UNKNOWN_INSTRUCTION = ("hold", "bare")
 
 
 def descriptor(name: str, default, text: str) -> ParameterDescriptor:
@@ -136,6 +141,10 @@ class PolicyNode(Node):
         p = lambda n: self.get_parameter(n).value  # noqa: E731
         if p("method") not in METHODS:
             raise ValueError(f"parameter method must be one of {list(METHODS)}, got {p('method')!r}")
+        if p("unknown_instruction") not in UNKNOWN_INSTRUCTION:
+            raise ValueError(f"parameter unknown_instruction must be one of {list(UNKNOWN_INSTRUCTION)}, "
+                             f"got {p('unknown_instruction')!r}")
+        self.hold_unknown = p("unknown_instruction") == "hold"
         self.dt = 1.0 / float(p("control_rate_hz"))
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
@@ -156,6 +165,7 @@ class PolicyNode(Node):
         self._objects: dict[str, np.ndarray] = {}
         self._cursor: _ChunkCursor | None = None
         self._stopped = False
+        self._unknown_hold = False  # the instruction names no task and unknown_instruction is hold
         self._holding_reason: str | None = None
         self._last_message = ""
         self._chunks = 0
@@ -259,15 +269,17 @@ class PolicyNode(Node):
             self._publish_status(instruction=text)
             return
         with self._lock:
+            self._unknown_hold = update.task is None and self.hold_unknown
             self._plan_serial += 1
             self._chunks_since_instruction = 0
             # Re-plan under the new instruction at the next control tick, after its schedule step:
             # the first chunk after a switch is decided by that step (bare inside S_B(g), else the
             # write; Sec. IV-B), as in the evaluation harness, not by a race with the timer.
             self._cursor = None
-        self._last_message = update.reason
+        self._last_message = ("unknown instruction: holding until one names a task (unknown_instruction: hold)"
+                              if self._unknown_hold else update.reason)
         self.get_logger().info(
-            f"instruction {text[:80]!r} -> {update.task.name if update.task else 'unknown'}: {update.reason}"
+            f"instruction {text[:80]!r} -> {update.task.name if update.task else 'unknown'}: {self._last_message}"
         )
         self._publish_status(instruction=text)
 
@@ -281,6 +293,7 @@ class PolicyNode(Node):
 
     def _on_resume(self, request, response):
         self._stopped = False
+        self._unknown_hold = False  # the instruction names no task and unknown_instruction is hold
         with self._lock:
             self._cursor = None
         self._request_plan()
@@ -342,6 +355,10 @@ class PolicyNode(Node):
         if self.controller.instruction is None:
             self._holding_reason = None  # inputs fresh, nothing to do: idle (a start-up hold is over)
             return
+        if self._unknown_hold:
+            self._hold("unknown_instruction", f"{self.controller.instruction[:80]!r} names no task: holding "
+                       "(unknown_instruction:=bare runs the bare policy on it)")
+            return
         if cursor is None or cursor.index >= len(cursor.chunk):
             if cursor is not None:
                 self._hold("bad_chunk", "chunk ran out before the next one was decoded")
@@ -391,7 +408,7 @@ class PolicyNode(Node):
             if not self._plan_requested.wait(timeout=0.1):
                 continue
             self._plan_requested.clear()
-            if self._stopped or self.controller.instruction is None:
+            if self._stopped or self.controller.instruction is None or self._unknown_hold:
                 self._plan_done()
                 continue
             obs = self._snapshot()

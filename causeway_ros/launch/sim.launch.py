@@ -29,7 +29,8 @@ def generate_launch_description():
         ),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",
-            parameters=[str(config / "policy_node.yaml"), {"policy": arg("policy"), "device": "cpu", "use_sim_time": True}],
+            parameters=[str(config / "policy_node.yaml"), {"policy": arg("policy"), "device": "cpu", "use_sim_time": True,
+                                                              "unknown_instruction": "bare"}],
         ),
         Node(package="causeway_ros", executable="recorder", output="screen", parameters=[{"use_sim_time": True}]),
     ])

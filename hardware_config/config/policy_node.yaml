@@ -14,3 +14,4 @@ policy_node:
     initial_instruction: ""
     status_rate_hz: 2.0
     noise_seed: 0               # decoding noise of chunk n after an instruction: chunk_seed(noise_seed, n)
+    unknown_instruction: hold   # hold | bare: an instruction naming no task holds the arm (the sim passes bare)

@@ -31,6 +31,12 @@ def test_empty_instruction_is_left_out_and_a_given_one_passed(tmp_path):
         ros_args({"gain_profile": ""})
 
 
+def test_the_sim_keeps_running_unknown_instructions_bare_the_robot_holds(tmp_path):
+    assert "unknown_instruction:=bare" in _policy_argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False))
+    robot = _policy_argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False))
+    assert not any(a.startswith("unknown_instruction") for a in robot)  # policy_node.yaml: hold
+
+
 def test_bringup_needs_a_policy_without_sim(tmp_path, monkeypatch, capsys):
     from causeway_ros.bringup import main
 

@@ -59,13 +59,17 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         s = robot.last_status()
         assert s.target_task == "plate" and s.instruction_known
 
-        # Unknown instruction: runs bare, says so, keeps commanding.
+        # Unknown instruction (unknown_instruction: hold, the robot's default): the arm holds at the
+        # measured joints, the status says why, no motion until an instruction names a task.
         robot.instruct("dance the tango")
         assert robot.spin_until(lambda: robot.last_status().instruction == "dance the tango", 20)
         t = time.monotonic()
-        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), log.read_text()
+        robot.spin_for(1.5)
+        assert robot.holds(t - 0.5), "no hold on an unknown instruction"
+        assert not robot.moves(t + 0.2), "the arm moved on an unknown instruction"
         s = robot.last_status()
-        assert not s.instruction_known and s.target_task == "" and s.mode in ("bare", "hold")
+        assert not s.instruction_known and s.target_task == "" and s.mode == "hold"
+        assert "unknown instruction: holding" in s.message and robot.rejections().get("unknown_instruction", 0) > 0
 
         # A 10 kB instruction: rejected with a message, the previous instruction stays in force.
         robot.instruct("x" * 10_000)
@@ -149,6 +153,23 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         assert proc.poll() is None, log.read_text()
         text = log.read_text()
         assert text.count("[stale_joint_states]") == 1, "a cause must be logged once, not per message"
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
+def test_unknown_instruction_runs_bare_when_asked(dev_bundle, ros_env, tmp_path):
+    """unknown_instruction:=bare (the sim, the islands study): unknown text runs the bare policy."""
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log, unknown_instruction="bare", initial_instruction="'dance the tango'")
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 3 or proc.poll() is not None, 180), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        s = robot.last_status()
+        assert s.instruction == "dance the tango" and not s.instruction_known and s.mode == "bare", s
+        assert "unknown_instruction" not in robot.rejections()
     finally:
         robot.close()
         code = stop(proc)

@@ -217,6 +217,8 @@ def node_parameters(files, overrides: dict[str, Any]) -> tuple[dict[str, Any], s
     except json.JSONDecodeError:
         recorded = {}
     params.update({k: v for k, v in recorded.items() if k in params})
+    if recorded and "unknown_instruction" not in recorded:
+        params["unknown_instruction"] = "bare"  # recorded before the parameter existed: unknown text ran bare
     params.update({k: v for k, v in overrides.items() if v is not None})
     params["image_every_n"] = int(recorded.get("image_every_n", 1))  # the recorder's, not the node's
     return params, str(run.get("policy_checkpoint") or recorded.get("policy") or "")
@@ -251,6 +253,8 @@ class _OfflineNode:
         self.cameras = tuple(params["cameras"])
         self.noise_seed = int(params["noise_seed"])
         self.initial_instruction = str(params.get("initial_instruction") or "")
+        self.hold_unknown = str(params.get("unknown_instruction", "hold")) == "hold"
+        self.unknown_hold = False  # PolicyNode._unknown_hold
         self.image_t = {cam: rec.image_t(cam) for cam in self.cameras}
         kin = controller.kinematics
         self.safety = SafetyEnvelope(SafetyConfig.load(), kin.lower, kin.upper, kin.fk, RejectionLog())
@@ -326,9 +330,10 @@ class _OfflineNode:
 
     def instruct(self, text: str) -> None:
         try:
-            self.ctl.instruct(text)
+            update = self.ctl.instruct(text)
         except ValueError:
             return  # rejected by the node too; the previous instruction stays
+        self.unknown_hold = update.task is None and self.hold_unknown
         self.cursor = None
         self.chunk_number = 0
         self.requested = self.pending = False  # a decode for the old instruction is dropped
@@ -396,6 +401,8 @@ class _OfflineNode:
         if self.ctl.instruction is None:
             self.holding = None  # idle with fresh inputs: a start-up hold is over (PolicyNode)
             return None
+        if self.unknown_hold:
+            return self._hold("unknown_instruction")
         cursor = self.cursor
         if cursor is None or cursor.index >= len(cursor.chunk):
             self._request()
@@ -423,7 +430,7 @@ class _OfflineNode:
         from causeway_core.controller import PlanError, chunk_seed
 
         self.requested = False
-        if self.ctl.instruction is None:
+        if self.ctl.instruction is None or self.unknown_hold:
             self.pending = False
             return []
         t_obs = t if joint_near is None else max(t, joint_near)
