@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Docker entrypoint: source ROS and the Causeway workspace, then run the command.
+# Docker entrypoint: the image's environment is the development one (scripts/env.sh: the venv with
+# the ROS wheels, the colcon install, EGL, offline hub); apt's /opt/ros/jazzy is not sourced.
 set -e
-source /opt/ros/jazzy/setup.bash
-source /causeway/ros2_ws/install/setup.bash
+source /causeway/scripts/env.sh
 exec "$@"
