@@ -25,6 +25,7 @@ setup(
             "xarm_driver = causeway_ros.xarm_driver:main",
             "recorder = causeway_ros.recorder:main",
             "status_monitor = causeway_ros.status_monitor:main",
+            "scene_publisher = causeway_ros.scene_publisher:main",
         ],
     },
 )

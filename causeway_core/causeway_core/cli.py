@@ -47,6 +47,8 @@ VERBS: tuple[Verb, ...] = (
          "causeway_ros (source scripts/env.sh)"),
     Verb("view", "causeway_ros.bag_cli:main_view", "write a Rerun recording of a bag", "rerun-sdk"),
     Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair)", "mcap"),
+    Verb("scene", "causeway_ros.scene_cli:main", "the cell's object poses: teach one with the TCP, check the file",
+         "causeway_ros (source scripts/env.sh)"),
 )
 
 

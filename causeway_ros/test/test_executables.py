@@ -13,8 +13,9 @@ import pytest
 SCRIPTS = [e for e in distribution("causeway_ros").entry_points if e.group == "console_scripts"]
 
 
-def test_the_package_declares_the_four_nodes_of_design_md():
-    assert sorted(e.name for e in SCRIPTS) == ["policy_node", "recorder", "status_monitor", "xarm_driver"]
+def test_the_package_declares_its_nodes():
+    assert sorted(e.name for e in SCRIPTS) == ["policy_node", "recorder", "scene_publisher", "status_monitor",
+                                               "xarm_driver"]
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda e: e.name)
