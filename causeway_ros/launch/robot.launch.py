@@ -1,6 +1,11 @@
-"""Real xArm 6: policy_node (+ xarm_driver when xarm_ros2 is not running) + recorder.
+"""Real xArm 6: policy_node (+ xarm_driver when xarm_ros2 is not running) + recorder + the object poses.
 
-    ros2 launch causeway_ros robot.launch.py policy:=/path/to/bundle [driver:=true] [record:=true]
+    ros2 launch causeway_ros robot.launch.py policy:=/path/to/bundle [driver:=true] [record:=true] \
+        [objects:=scene|none] [scene_file:=/path/to/scene.yaml]
+
+objects:=scene (default) starts scene_publisher, which publishes the calibrated scene file on
+/causeway/objects (default hardware_config/config/scene.yaml; `causeway scene teach OBJECT`
+updates it); objects:=none starts nothing for them (another node publishes /causeway/objects).
 
 Parameters come from hardware_config/config/*.yaml, the same files `causeway bringup` passes.
 Untested in the build environment (no ROS launch tools there); `causeway bringup` starts the same
@@ -13,7 +18,7 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import EqualsSubstitution, LaunchConfiguration
 from launch_ros.actions import Node
 
 
@@ -24,6 +29,10 @@ def generate_launch_description():
         DeclareLaunchArgument("policy", description="policy bundle folder"),
         DeclareLaunchArgument("driver", default_value="false", description="start causeway_ros xarm_driver"),
         DeclareLaunchArgument("record", default_value="true", description="record the run to MCAP"),
+        DeclareLaunchArgument("objects", default_value="scene", choices=["scene", "none"],
+                              description="source of /causeway/objects: scene (scene_publisher) or none"),
+        DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
+                              description="scene file scene_publisher publishes (objects:=scene)"),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",
             parameters=[str(config / "policy_node.yaml"), {"policy": policy}],
@@ -36,5 +45,10 @@ def generate_launch_description():
         Node(
             package="causeway_ros", executable="recorder", output="screen",
             condition=IfCondition(LaunchConfiguration("record")),
+        ),
+        Node(
+            package="causeway_ros", executable="scene_publisher", output="screen",
+            parameters=[{"scene_file": LaunchConfiguration("scene_file")}],
+            condition=IfCondition(EqualsSubstitution(LaunchConfiguration("objects"), "scene")),
         ),
     ])
