@@ -138,13 +138,17 @@ def with_measured_tolerances(path: str | Path, basin_config: BasinConfig) -> tup
 
 
 def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str,
-                        tasks: Sequence[str] | None = None) -> ReentryLibrary:
+                        tasks: Sequence[str] | None = None, scene: str | Path | None = None,
+                        scene_overrides: str | Path | None = None) -> ReentryLibrary:
     """Turn a LeRobot checkpoint folder into a policy bundle: T* and S_B(g) from ``dataset`` (the
     demonstrations the policy learned from) into ``reentry/``, and ``causeway.yaml``.
 
     With ``tasks``, only those tasks' T* and S_B(g) are (re)made from ``dataset``; the bundle's
     other tasks keep theirs (for a policy whose demonstrations of one task were replaced by others,
-    e.g. fine-tuned on new corn demos). Each named task must have episodes in ``dataset``."""
+    e.g. fine-tuned on new corn demos). Each named task must have episodes in ``dataset``.
+
+    ``scene`` (and ``scene_overrides``, per episode): the object poses of a dataset recorded on the
+    robot, which has joints and actions only (``causeway_core.demos``; the EE pose is then FK)."""
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.demos import load_demonstrations
     from causeway_core.tasks import load_task_library
@@ -154,7 +158,7 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
     load_gain_profile(gain_profile)  # the profile exists
     library = load_task_library()
     basin_config = load_basin_config()
-    demos = load_demonstrations(dataset, library)
+    demos = load_demonstrations(dataset, library, scene=scene, overrides=scene_overrides)
     kept: dict = {}
     if tasks is not None:
         demonstrated = {d.task for d in demos}
@@ -217,7 +221,17 @@ def main(argv: list[str] | None = None) -> int:
                         "from DATASET, keep the bundle's others")
     parser.add_argument("--retarget", action="store_true",
                         help="re-make T* by the current rule from the bundle's own demonstrated sets (no dataset)")
+    # A dataset recorded on the robot (joints and actions only): where its objects were.
+    parser.add_argument("--scene", type=Path, default=None, metavar="SCENE_YAML",
+                        help="object poses for a dataset without observation.object_poses: the recording "
+                             "session's scene file (hardware_config/config/<scene>.yaml, causeway_core/scene.py)")
+    parser.add_argument("--scene-overrides", type=Path, default=None, metavar="YAML",
+                        help="per-episode object poses replacing the scene file's (episodes: {index: objects})")
     args = parser.parse_args(argv)
+    if args.scene_overrides is not None and args.scene is None:
+        parser.error("--scene-overrides needs --scene")
+    if args.retarget and args.scene is not None:
+        parser.error("--scene goes with --dataset, not --retarget")
     if args.retarget == bool(args.dataset or args.gain_profile or args.tasks):
         parser.error("give either --retarget, or --dataset and --gain-profile (with optional --tasks)")
     if not args.retarget and not (args.dataset and args.gain_profile):
@@ -227,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.retarget:
             reentry = retarget_bundle(args.checkpoint)
         else:
-            reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile, tasks)
+            reentry = write_bundle_extras(args.checkpoint, args.dataset, args.gain_profile, tasks,
+                                          scene=args.scene, scene_overrides=args.scene_overrides)
     except TargetRuleError as e:
         parser.error(f"refused: {e}")
     except (ValueError, FileNotFoundError) as e:
