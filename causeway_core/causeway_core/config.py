@@ -102,10 +102,11 @@ class GainProfile:
     Options beyond the paper's rule (off by default; a profile that sets one is reported as its own
     row, never as the headline Causeway):
 
-    * ``hold_open`` — during the return to a pick-and-place target whose T* has the hand open
-      (PREPOINT and APPROACH of the open branch), the gripper channel α_g ĝ^g joins the position
-      and orientation channels, so the policy's premature closures are opposed while the hand
-      moves instead of stopping the return for a re-open (RELEASE);
+    * ``hold_open`` — during the return to a T* whose demonstrated hand is open (PREPOINT,
+      APPROACH and DWELL of the open branch), the gripper channel α_g ĝ^g joins the position and
+      orientation channels, so the policy's premature closures are opposed while the hand moves
+      (instead of stopping the return for a re-open, RELEASE) and the hand is handed over open,
+      as T* was demonstrated;
     * ``position_taper_m`` κ_p — the position gain tapers like the roll gain of Eq. 15,
       α_p · min(1, |e_p| / κ_p), so the normalised position direction does not push the hand
       through its target at full strength (0 = off).

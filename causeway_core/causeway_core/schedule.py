@@ -189,11 +189,10 @@ class EngagementSchedule:
         return g.holding or self.task.has_grasp
 
     def _holds_open_on_return(self) -> bool:
-        """The ``hold_open`` option applies: open branch of a pick-and-place task whose T* has
-        the hand open."""
-        assert self.task is not None and self.targets is not None
-        return (self._branch == OPEN_PHASE and self.task.has_grasp
-                and self.targets[OPEN_PHASE].gripper_label == "open")
+        """The ``hold_open`` option applies: the open branch toward a T* whose demonstrated hand is
+        open (T* lies ``approach_offset_m`` before contact, so a closure there is premature)."""
+        assert self.targets is not None
+        return self._branch == OPEN_PHASE and self.targets[OPEN_PHASE].gripper_label == "open"
 
     def _holds_target_object(self, g: GripperState) -> bool:
         assert self.task is not None
@@ -345,8 +344,8 @@ class EngagementSchedule:
             gains["approach"] = gp.approach
             if phase is not Phase.DWELL:
                 gains["roll"] = roll_gain(r, gp.roll_max, cfg.roll_kappa_rad, cfg.roll_deadband_rad)
-                if gp.hold_open and self._holds_open_on_return():  # option: oppose premature closures
-                    gains["gripper"] = gp.gripper
+            if gp.hold_open and self._holds_open_on_return():  # option: oppose premature closures
+                gains["gripper"] = gp.gripper
         gains = {c: float(v) for c, v in gains.items() if v > 0.0 and math.isfinite(v)}
         position_target = np.array(ref) if (phase in _ACTIVE and ref is not None) else None
         out = ScheduleStep(

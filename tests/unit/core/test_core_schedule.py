@@ -286,17 +286,18 @@ def test_press_task_keeps_a_closed_empty_hand_but_releases_a_held_object():
 
 
 def test_hold_open_option_adds_the_gripper_channel_to_the_open_return_only():
-    """hold_open: PREPOINT/APPROACH of a pick-and-place target with an open T* carry α_g too;
-    the dwell (where the policy may grasp) and a press task do not; the default profile never."""
+    """hold_open: PREPOINT, APPROACH and DWELL toward an open-hand T* carry α_g too; a T* whose
+    demonstrated hand is closed (a press task) does not; the default profile never."""
     hold = dataclasses.replace(GAINS, hold_open=True)
     s = EngagementSchedule(LIB["plate"], TARGETS, hold, CFG, None)
     out = s.step(FAR, R_DOWN, OPEN, OBJ)
     assert out.phase is Phase.PREPOINT and out.gains["gripper"] == GAINS.gripper and "position" in out.gains
     assert s.step(P0, R_DOWN, OPEN, OBJ).phase is Phase.APPROACH
     out = s.step(P_STAR + [0, 0, 0.01], R_DOWN, OPEN, OBJ)
-    assert out.phase is Phase.DWELL and "gripper" not in out.gains
+    assert out.phase is Phase.DWELL and set(out.gains) == {"position", "approach", "gripper"}
     assert "gripper" not in sched().step(FAR, R_DOWN, OPEN, OBJ).gains
-    b = EngagementSchedule(LIB["button"], BUTTON_TARGETS, hold, CFG, None)
+    closed_t = dataclasses.replace(BUTTON_TARGETS[OPEN_PHASE], gripper_label="closed_empty")
+    b = EngagementSchedule(LIB["button"], TaskTargets("button", {OPEN_PHASE: closed_t}), hold, CFG, None)
     assert "gripper" not in b.step(FAR, R_DOWN, OPEN, dict(OBJ, button=BUTTON)).gains
 
 
