@@ -37,8 +37,8 @@ profiles:
     roll_max: 0.3
     gripper: 1.0
   # Options beyond the paper's rule (config.GainProfile): each is evaluated as its own row, never
-  # as the headline Causeway. hold_open: the gripper channel joins the return to an open-hand T*
-  # of a pick-and-place task; position_taper_m: α_p · min(1, |e_p| / κ_p).
+  # as the headline Causeway. hold_open: the gripper channel joins the return (through the dwell)
+  # to a T* whose demonstrated hand is open; position_taper_m: α_p · min(1, |e_p| / κ_p).
   flow_hold_open:
     extends: flow
     hold_open: true
