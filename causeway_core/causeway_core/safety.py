@@ -1,16 +1,22 @@
 """The safety envelope: the last gate before any command reaches the arm (DESIGN.md §5).
 
 Every joint-space command — decoded by the policy, with or without the write, or from any other
-source — passes :meth:`SafetyEnvelope.check` against the robot's *measured* state. A command is
+source — passes :meth:`SafetyEnvelope.check` (or :meth:`SafetyEnvelope.check_target`, which also
+refuses a target whose IK did not converge) against the robot's *measured* state. A command is
 either accepted unchanged or rejected with a cause; a rejected command is replaced by a hold of
 the measured position. Nothing is silently clipped into a different motion, except joint targets
 that lie inside the margin band of a limit, which are clamped to the band (the arm stops at the
 margin instead of stopping dead a hair before it).
 
+The acceleration check compares the command's joint velocity ((q_command − q_measured) / dt) with
+the previous accepted command's, or with a velocity the caller passes; after a rejection or
+:meth:`SafetyEnvelope.reset_motion` (a hold: the arm stops) the previous velocity is zero.
+
 Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
-``joint_step``, ``joint_velocity``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
+``joint_step``, ``joint_velocity``, ``joint_acceleration``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
 ``stale_images``, ``missing_objects``, ``stopped``, ``bad_chunk``, ``ik_failed``,
-``unknown_instruction`` (an instruction naming no task, where the node holds on it).
+``unknown_instruction`` (an instruction naming no task, where the node holds on it),
+``driver_fault`` (the arm's driver reports a latched fault on /diagnostics).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ CAUSES = (
     "joint_limit",
     "joint_step",
     "joint_velocity",
+    "joint_acceleration",
     "workspace",
     "tcp_step",
     "stale_joint_states",
@@ -39,6 +46,7 @@ CAUSES = (
     "bad_chunk",
     "ik_failed",
     "unknown_instruction",
+    "driver_fault",
 )
 
 
@@ -61,6 +69,8 @@ class SafetyConfig:
     workspace: WorkspaceBox
     joint_limit_margin_rad: float = 0.02
     max_joint_velocity_rad_s: float = 1.0
+    max_joint_acceleration_rad_s2: float = 10.0
+    max_joint_jerk_rad_s3: float = 100.0  # the driver's limit (ruckig); commands are not checked for jerk
     max_joint_step_rad: float = 0.15
     max_tcp_step_m: float = 0.04
     stale_joint_states_s: float = 0.25
@@ -68,7 +78,8 @@ class SafetyConfig:
 
     def __post_init__(self) -> None:
         for name in (
-            "joint_limit_margin_rad", "max_joint_velocity_rad_s", "max_joint_step_rad",
+            "joint_limit_margin_rad", "max_joint_velocity_rad_s", "max_joint_acceleration_rad_s2",
+            "max_joint_jerk_rad_s3", "max_joint_step_rad",
             "max_tcp_step_m", "stale_joint_states_s", "stale_images_s",
         ):
             v = getattr(self, name)
@@ -152,13 +163,29 @@ class SafetyEnvelope:
             raise ValueError("joint limits must be 6 pairs with lower < upper (after the margin)")
         self.fk = fk
         self.log = log or RejectionLog()
+        self._v_last = np.zeros(6)  # joint velocity of the last accepted command (0 after a hold)
+
+    def reset_motion(self) -> None:
+        """The arm was stopped (a hold): the next command accelerates from rest."""
+        self._v_last = np.zeros(6)
 
     def reject(self, cause: str, hold: np.ndarray, detail: str) -> Verdict:
         self.log.record(cause, detail)
+        self._v_last = np.zeros(6)  # a rejected command is replaced by a hold
         return Verdict(False, np.array(hold, dtype=float), cause, detail)
 
-    def check(self, q_measured, q_command, dt: float) -> Verdict:
-        """Accept ``q_command`` (rad) to be reached ``dt`` s from now, or reject it (hold)."""
+    def check_target(self, q_measured, q_target, dt: float, converged: bool, v_previous=None) -> Verdict:
+        """:meth:`check` for an IK solution: a target whose IK did not converge is never sent
+        (cause ``ik_failed``, hold at the measured joints), whatever it is."""
+        if not converged:
+            q_now = np.asarray(q_measured, dtype=float).reshape(-1)
+            return self.reject("ik_failed", q_now, "IK did not converge: holding instead of sending its best guess")
+        return self.check(q_measured, q_target, dt, v_previous)
+
+    def check(self, q_measured, q_command, dt: float, v_previous=None) -> Verdict:
+        """Accept ``q_command`` (rad) to be reached ``dt`` s from now, or reject it (hold).
+        ``v_previous`` (rad/s): the joint velocity to accelerate from (default: the last accepted
+        command's)."""
         cfg = self.config
         q_now = np.asarray(q_measured, dtype=float).reshape(-1)
         q_cmd = np.asarray(q_command, dtype=float).reshape(-1)
@@ -182,6 +209,15 @@ class SafetyEnvelope:
             return self.reject(
                 "joint_velocity", q_now, f"joint{j + 1} {step[j] / dt:.2f} rad/s > {cfg.max_joint_velocity_rad_s}"
             )
+        v_cmd = (q_cmd - q_now) / dt
+        v_prev = self._v_last if v_previous is None else np.asarray(v_previous, dtype=float).reshape(-1)
+        if v_prev.shape != (6,) or not np.all(np.isfinite(v_prev)):
+            raise ValueError(f"previous joint velocity must be 6 finite values, got {v_prev}")
+        accel = np.abs(v_cmd - v_prev) / dt
+        if float(accel.max()) > cfg.max_joint_acceleration_rad_s2 + 1e-9:
+            j = int(accel.argmax())
+            return self.reject("joint_acceleration", q_now, f"joint{j + 1} {accel[j]:.1f} rad/s^2 > "
+                               f"{cfg.max_joint_acceleration_rad_s2}")
         p_cmd, _ = self.fk(q_cmd)
         if not cfg.workspace.contains(p_cmd):
             return self.reject("workspace", q_now, f"TCP {np.round(p_cmd, 3).tolist()} outside the workspace box")
@@ -189,4 +225,5 @@ class SafetyEnvelope:
         tcp_step = float(np.linalg.norm(p_cmd - p_now))
         if tcp_step > cfg.max_tcp_step_m:
             return self.reject("tcp_step", q_now, f"TCP step {tcp_step * 1000:.0f} mm > {cfg.max_tcp_step_m * 1000:.0f} mm")
+        self._v_last = v_cmd
         return Verdict(True, q_cmd)

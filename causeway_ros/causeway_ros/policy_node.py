@@ -21,7 +21,7 @@ re-decodes the same chunks offline. A seed from the observation stamp would not 
 
 Holding (a one-point trajectory to the last measured joints, reached in one control period:
 Jazzy's JointTrajectoryController discards an empty trajectory) happens on
-stale joint states or images, on an instruction that names no task (``unknown_instruction: hold``,
+stale joint states or images, on an IK target that did not converge, on an instruction that names no task (``unknown_instruction: hold``,
 the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out, and between
 ``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
 cause.
@@ -337,6 +337,7 @@ class PolicyNode(Node):
             if joint is not None:
                 self.arm_pub.publish(conv.hold_trajectory(joint[0], self.dt))
             self._holding_reason = cause
+        self.safety.reset_motion()  # the arm stops: the next command accelerates from rest
         self.rejections.record(cause, detail)
 
     def _control_tick(self) -> None:
@@ -373,9 +374,7 @@ class PolicyNode(Node):
         except ValueError as exc:
             self._hold("non_finite", str(exc))
             return
-        if not converged:
-            self.rejections.record("ik_failed", "IK did not converge; sending its best joint target through the envelope")
-        verdict = self.safety.check(obs.joint_positions, q_target, self.dt)
+        verdict = self.safety.check_target(obs.joint_positions, q_target, self.dt, converged)  # ik_failed: hold
         if not verdict.accepted:
             self._hold(verdict.cause, verdict.detail)
             return

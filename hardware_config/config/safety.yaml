@@ -2,6 +2,9 @@
 # produced it (DESIGN.md §5). SI units: m, rad, s. World frame = link_base.
 joint_limit_margin_rad: 0.02       # keep this far inside the URDF's joint limits
 max_joint_velocity_rad_s: 1.0      # per joint; well below the xArm 6's 3.14 rad/s
+max_joint_acceleration_rad_s2: 10.0  # per joint: commands (envelope, vs the last accepted one) and the
+                                   #   driver's servo targets; half the xArm 6's ~20 rad/s^2
+max_joint_jerk_rad_s3: 100.0       # per joint: the driver's servo targets (ruckig)
 max_joint_step_rad: 0.15           # largest change of any joint target in one command
 max_tcp_step_m: 0.04               # largest TCP translation between current pose and command
 workspace:                         # TCP must stay inside this box (table at z = 0)

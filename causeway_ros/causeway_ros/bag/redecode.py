@@ -323,6 +323,7 @@ class _OfflineNode:
         return RobotObservation(rec.joint_q[j], rec.joint_c[j], frames, objects, rec.joint_t[j]), None
 
     def _hold(self, cause: str):
+        self.safety.reset_motion()  # PolicyNode._hold: the arm stops, the next command starts from rest
         if self.holding != cause:
             self.holding = cause
             return ("hold", cause)
@@ -412,10 +413,10 @@ class _OfflineNode:
         if cursor.index - cursor.skipped >= self.n_action_steps:  # actions of this chunk executed
             self._request()
         try:
-            q_target, closure, _ = self.ctl.joint_target(obs.joint_positions, action)
+            q_target, closure, converged = self.ctl.joint_target(obs.joint_positions, action)
         except ValueError:
             return self._hold("non_finite")
-        verdict = self.safety.check(obs.joint_positions, q_target, self.dt)
+        verdict = self.safety.check_target(obs.joint_positions, q_target, self.dt, converged)
         if not verdict.accepted:
             return self._hold(verdict.cause)
         self.holding = None
