@@ -52,5 +52,5 @@ pip_q install --no-deps --no-build-isolation -e causeway_core
 rm -f "$log"
 .venv/bin/python scripts/fix_ros_wheel_cmake.py
 # Everything imports? Fail here, not in the middle of the test suite.
-.venv/bin/python -c "import torch, lerobot, mujoco, pinocchio, rclpy, mcap, rosbags, rerun, xarm, ray, yaml, hypothesis, causeway_core"
+.venv/bin/python -c "import torch, lerobot, mujoco, pinocchio, rclpy, mcap, rosbags, rerun, xarm, ruckig, ray, yaml, hypothesis, causeway_core"
 echo "bootstrap: venv ready in $(( $(date +%s) - t0 )) s"

@@ -10,7 +10,13 @@ range), and
   ``CAUSEWAY_XARM_DOUBLE_LOG`` (or the ``record_path`` keyword), and in ``self.calls``;
 * simulates an arm that follows servo commands: ``set_servo_angle_j`` is only obeyed in servo
   mode (``set_mode(1)``) with motion enabled and the state set to 0, as on the real controller;
-  the joints then sit at the last servo target (the xArm tracks servo targets within one cycle);
+  a target takes effect ``latency_s`` after it is sent and the joints follow it as a first-order
+  lag with time constant ``lag_s`` (keywords, or the environment variables
+  ``CAUSEWAY_XARM_DOUBLE_LATENCY_S`` / ``CAUSEWAY_XARM_DOUBLE_LAG_S``; defaults 8 ms and 30 ms), so a
+  test sees tracking error. As the SDK does, ``get_servo_angle()`` reports the *targets*
+  (the controller's commanded joints) unless ``is_real=True``; ``get_joint_states(num=...)`` reports
+  the measured positions, velocities (and efforts, zero here); ``version_number`` is the firmware
+  (``firmware`` keyword, default (2, 6, 0));
 * simulates the xArm Gripper: ``set_gripper_position`` sets a target in pulses (850 open, 0
   closed), and the measured position moves toward it at ``GRIPPER_PULSES_PER_S``;
 * accepts injected faults from a JSON control file named by ``CAUSEWAY_XARM_DOUBLE_CONTROL``
@@ -20,7 +26,11 @@ range), and
                            ``{"error_code": 31, "warn_code": 0}``, move commands return 1;
   ``{"warn_code": 10}``    controller warning only (callbacks fire; commands still work);
   ``{"raise_on": "set_servo_angle_j"}``  that method raises ``ConnectionError`` (a dropped link);
-  ``{"return_codes": {"get_servo_angle": 3}}``  that method returns the code (3 = reply timeout).
+  ``{"return_codes": {"get_servo_angle": 3}}``  that method returns the code (3 = reply timeout);
+  ``{"stall": true}``      the joints stop following the targets (a blocked arm): tracking error.
+
+Time is ``time.monotonic()`` unless the ``clock`` keyword gives another (tests drive both the
+driver core and the double from one fake clock).
 """
 
 from __future__ import annotations
@@ -37,6 +47,10 @@ from typing import Any, Callable
 LOG_ENV = "CAUSEWAY_XARM_DOUBLE_LOG"
 CONTROL_ENV = "CAUSEWAY_XARM_DOUBLE_CONTROL"
 INITIAL_ENV = "CAUSEWAY_XARM_DOUBLE_INITIAL"  # comma-separated 6 joint angles, rad
+LAG_ENV = "CAUSEWAY_XARM_DOUBLE_LAG_S"
+LATENCY_ENV = "CAUSEWAY_XARM_DOUBLE_LATENCY_S"
+DEFAULT_LAG_S = 0.03
+DEFAULT_LATENCY_S = 0.008
 
 GRIPPER_OPEN_PULSE = 850.0
 GRIPPER_PULSES_PER_S = 2000.0
@@ -68,7 +82,8 @@ def _recorded(method: Callable) -> Callable:
     def wrapper(self: "RecordingXArmAPI", *args: Any, **kwargs: Any) -> Any:
         with self._lock:
             self._poll_control()
-            t_wall, t_mono = time.time(), time.monotonic()
+            t_wall, t_mono = time.time(), self._clock()
+            self._advance_arm()
             if self._control.get("raise_on") == method.__name__:
                 self._record(method.__name__, args, kwargs, "raised ConnectionError", t_wall, t_mono)
                 raise ConnectionError(f"RecordingXArmAPI: injected failure of {method.__name__}")
@@ -88,6 +103,12 @@ class RecordingXArmAPI:
 
     def __init__(self, port: str | None = None, is_radian: bool = False, do_not_open: bool = False, **kwargs: Any):
         self._lock = threading.RLock()
+        self._clock: Callable[[], float] = kwargs.pop("clock", None) or time.monotonic
+        self.lag_s = float(kwargs.pop("lag_s", os.environ.get(LAG_ENV, DEFAULT_LAG_S)))
+        self.latency_s = float(kwargs.pop("latency_s", os.environ.get(LATENCY_ENV, DEFAULT_LATENCY_S)))
+        if not (self.lag_s >= 0 and self.latency_s >= 0):
+            raise ValueError(f"lag_s and latency_s must be >= 0, got {self.lag_s}, {self.latency_s}")
+        self._firmware = tuple(kwargs.pop("firmware", (2, 6, 0)))
         self.calls: list[dict[str, Any]] = []
         path = kwargs.pop("record_path", None) or os.environ.get(LOG_ENV)
         self._log = open(path, "a", buffering=1) if path else None
@@ -110,14 +131,19 @@ class RecordingXArmAPI:
                 raise ValueError(f"{INITIAL_ENV} needs 6 comma-separated angles (rad), got {initial!r}")
         else:
             angles = [0.0, -0.63153, -0.83315, 0.0, 1.46468, 0.0]  # hardware_config robot.yaml home
-        self._angles = angles + [0.0]  # the SDK always reports 7 values
+        self._angles = angles + [0.0]  # measured joints; the SDK always reports 7 values
+        self._velocity = [0.0] * 7  # measured joint velocities
+        self._targets = list(self._angles)  # the last servo target accepted (what get_joint_pos reports)
+        self._effective = list(self._angles)  # the target the joints follow now (after the latency)
+        self._pending: list[tuple[float, list[float]]] = []  # (when it takes effect, target)
+        self._arm_t = self._clock()
         self._gripper_enabled = False
         self._gripper_mode: int | None = None
         self._gripper_pos = GRIPPER_OPEN_PULSE
         self._gripper_target = GRIPPER_OPEN_PULSE
-        self._gripper_t = time.monotonic()
+        self._gripper_t = self._clock()
         self._record("__init__", (port,), {"is_radian": is_radian, "do_not_open": do_not_open, **kwargs}, None,
-                     time.time(), time.monotonic())
+                     time.time(), self._clock())
         if not do_not_open:
             if not port:
                 raise ValueError("RecordingXArmAPI: port (robot IP) is required unless do_not_open=True")
@@ -178,6 +204,40 @@ class RecordingXArmAPI:
     def state(self) -> int:
         return self._state
 
+    @property
+    def version_number(self) -> tuple[int, int, int]:
+        return self._firmware
+
+    # ------------------------------------------------------------------ the simulated arm
+
+    def _integrate(self, target: list[float], h: float) -> None:
+        """Follow ``target`` for ``h`` s: first-order lag, exact over the interval."""
+        if h <= 0:
+            return
+        if self._control.get("stall"):  # blocked: the joints do not move
+            self._velocity = [0.0] * 7
+            return
+        if self.lag_s == 0:
+            self._velocity = [(u - q) / h for u, q in zip(target, self._angles)]
+            self._angles = list(target)
+            return
+        decay = math.exp(-h / self.lag_s)
+        self._angles = [u + (q - u) * decay for u, q in zip(target, self._angles)]
+        self._velocity = [(u - q) / self.lag_s for u, q in zip(target, self._angles)]
+
+    def _advance_arm(self) -> None:
+        now = self._clock()
+        t = self._arm_t
+        if now <= t:
+            return
+        while self._pending and self._pending[0][0] <= now:
+            t_eff, target = self._pending.pop(0)
+            self._integrate(self._effective, t_eff - t)
+            t = max(t, t_eff)
+            self._effective = target
+        self._integrate(self._effective, now - t)
+        self._arm_t = now
+
     # ------------------------------------------------------------------ connection and state
 
     @_recorded
@@ -231,14 +291,14 @@ class RecordingXArmAPI:
 
     def register_error_warn_changed_callback(self, callback=None):
         with self._lock:
-            self._record("register_error_warn_changed_callback", (callback,), {}, True, time.time(), time.monotonic())
+            self._record("register_error_warn_changed_callback", (callback,), {}, True, time.time(), self._clock())
             if callback is not None and callback not in self._callbacks:
                 self._callbacks.append(callback)
             return True
 
     def release_error_warn_changed_callback(self, callback=None):
         with self._lock:
-            self._record("release_error_warn_changed_callback", (callback,), {}, True, time.time(), time.monotonic())
+            self._record("release_error_warn_changed_callback", (callback,), {}, True, time.time(), self._clock())
             if callback in self._callbacks:
                 self._callbacks.remove(callback)
             return True
@@ -260,24 +320,39 @@ class RecordingXArmAPI:
         for v, (lo, hi) in zip(values[:6], XARM6_RANGES):
             if not (lo <= v <= hi):
                 return CODE_OUT_OF_RANGE
-        self._angles = values[:6] + [0.0]
+        self._targets = values[:6] + [0.0]
+        self._pending.append((self._clock() + self.latency_s, list(self._targets)))
         self._state = 1
         return CODE_OK
 
     @_recorded
     def get_servo_angle(self, servo_id=None, is_radian=None, is_real=False):
+        """As the SDK: the controller's target joints (get_joint_pos), the measured ones with is_real."""
         if not self._connected:
             return CODE_NOT_CONNECTED, None
         radian = self.default_is_radian if is_radian is None else bool(is_radian)
-        out = [round(a if radian else math.degrees(a), 6) for a in self._angles]
+        source = self._angles if (is_real and self._firmware >= (1, 9, 110)) else self._targets
+        out = [round(a if radian else math.degrees(a), 6) for a in source]
         if servo_id is None or servo_id == 8:
             return CODE_OK, out
         return CODE_OK, out[servo_id - 1]
 
+    @_recorded
+    def get_joint_states(self, is_radian=None, num=3):
+        """(code, [positions, velocities, efforts][:num]) measured; firmware >= 1.9.0 (else code 4: no such command)."""
+        if not self._connected:
+            return CODE_NOT_CONNECTED, None
+        if self._firmware < (1, 9, 0):
+            return 4, None  # the controller does not know the command
+        radian = self.default_is_radian if is_radian is None else bool(is_radian)
+        conv = (lambda a: a) if radian else math.degrees
+        out = [[round(conv(a), 6) for a in self._angles], [round(conv(v), 6) for v in self._velocity], [0.0] * 7]
+        return CODE_OK, out[:max(1, min(3, int(num) & 0x0F))]
+
     # ------------------------------------------------------------------ gripper (xArm Gripper, pulses)
 
     def _advance_gripper(self) -> None:
-        now = time.monotonic()
+        now = self._clock()
         step = GRIPPER_PULSES_PER_S * (now - self._gripper_t)
         self._gripper_t = now
         delta = self._gripper_target - self._gripper_pos

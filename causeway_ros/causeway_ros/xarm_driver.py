@@ -8,16 +8,18 @@ JointTrajectoryController semantics, streams the arm in servo mode (mode 1,
 ``set_servo_angle_j(…, is_radian=True)``) at ``servo_rate_hz`` with interpolation, drives the
 gripper (``set_gripper_position`` in pulses: drive_joint 0 rad → 850 open, 0.85 rad → 0 closed)
 at ``gripper_rate_hz`` and only on change, and publishes ``/joint_states`` (reliable, as
-joint_state_broadcaster)
-from ``get_servo_angle`` / ``get_gripper_position`` at ``joint_state_rate_hz``.
+joint_state_broadcaster) at ``joint_state_rate_hz``: the **measured** joints and velocities
+(``get_joint_states(is_radian=True, num=2)``, the encoders; firmware ≥ 1.9.0, else the driver
+refuses to start) and ``get_gripper_position``.
 
 Trajectories follow JointTrajectoryController's rules (:mod:`causeway_core.jtc`): an empty, partial
 or otherwise invalid trajectory is rejected and the motion in progress continues; holding is a
 one-point trajectory at the measured joints. Stops: no trajectory for ``stale_command_ms`` while
 moving → hold (stop streaming; the arm stays at its last servo target); a non-zero SDK return code, an SDK
-exception or a controller error → ``set_state(4)`` and no more motion until restarted. Targets never
-leave the joint limits (robot.yaml minus safety.yaml's margin) nor exceed
-``max_joint_velocity_rad_s / servo_rate_hz`` per tick (safety.yaml). SIGINT/SIGTERM: streaming stops,
+exception, a controller error or a tracking error (last servo target vs measured beyond
+``max_tracking_error_rad``) → ``set_state(4)`` and no more motion until restarted. Targets never
+leave the joint limits (robot.yaml minus safety.yaml's margin) and follow safety.yaml's joint
+velocity, acceleration and jerk limits (ruckig, :mod:`causeway_ros.xarm_motion`). SIGINT/SIGTERM: streaming stops,
 then ``set_mode(0)``, ``set_state(4)``, disconnect.
 
 The mechanics live in :mod:`causeway_ros.xarm_driver_core` (no ROS); this node is the shell:
@@ -74,6 +76,8 @@ PARAMETER_DESCRIPTIONS: dict[str, str] = {
     "gripper_speed_rpm": "xArm Gripper speed passed to set_gripper_speed / set_gripper_position (r/min)",
     "gripper_deadband_pulse": "send a new gripper target only when it moved by at least this (pulses)",
     "startup_timeout_s": "time for the arm to report ready after set_mode(1), set_state(0) (s)",
+    "max_tracking_error_rad": "fault (set_state(4), stop streaming) when the last servo target and the measured "
+                              "joints differ by more than this on any joint (rad)",
 }
 
 
@@ -89,6 +93,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "gripper_speed_rpm": (1.0, 5000.0),
     "gripper_deadband_pulse": (0.0, 850.0),
     "startup_timeout_s": (0.1, 60.0),
+    "max_tracking_error_rad": (0.005, 0.5),
 }
 
 
@@ -154,6 +159,7 @@ class XArmDriverNode(Node):
             gripper_speed_rpm=float(p("gripper_speed_rpm")),
             gripper_deadband_pulse=float(p("gripper_deadband_pulse")),
             startup_timeout_s=float(p("startup_timeout_s")),
+            max_tracking_error_rad=float(p("max_tracking_error_rad")),
         )
         self.core = XArmDriverCore(
             self.config, JointLimits.from_config_files(), api_factory=api_factory, log=self._log
@@ -190,7 +196,9 @@ class XArmDriverNode(Node):
             t.start()
         self._publish_joint_state()
         self.get_logger().info(
-            f"streaming at {self.config.servo_rate_hz:g} Hz (≤ {self.core.arm.max_step_per_tick_rad:.4f} rad/tick), "
+            f"streaming at {self.config.servo_rate_hz:g} Hz (≤ {self.core.arm.motion.velocity_rad_s:g} rad/s, "
+            f"{self.core.arm.motion.acceleration_rad_s2:g} rad/s^2, {self.core.arm.motion.jerk_rad_s3:g} rad/s^3; "
+            f"tracking error ≤ {self.config.max_tracking_error_rad:g} rad), "
             f"/joint_states at {self.config.joint_state_rate_hz:g} Hz, gripper at {self.config.gripper_rate_hz:g} Hz, "
             f"stale after {self.config.stale_command_s * 1000:.0f} ms"
         )
@@ -204,7 +212,8 @@ class XArmDriverNode(Node):
             elapsed = time.monotonic() - self._t_started
             self.get_logger().info(
                 f"ran {elapsed:.1f} s: {self.servo_ticks} servo ticks, {self.core.servo_commands} servo targets, "
-                f"{self.core.limited_steps} step-limited, {self.servo_overruns} overruns, "
+                f"{self.core.limited_steps} limited, {self.core.braking_steps} braking, {self.servo_overruns} overruns, "
+                f"largest tracking error {self.core.tracking.largest_rad:.4f} rad, "
                 f"{self.core.rejected_trajectories} trajectories rejected, {self.core.stale_holds} stale holds"
                 + (f", fault: {self.core.fault.cause}" if self.core.fault else "")
             )
@@ -276,6 +285,7 @@ class XArmDriverNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = [*ARM_JOINTS, GRIPPER_JOINT]
         msg.position = [float(v) for v in reading.arm] + [float(reading.drive_joint)]
+        msg.velocity = [float(v) for v in reading.arm_velocity] + [float(reading.drive_joint_velocity)]
         self.joint_pub.publish(msg)
 
 

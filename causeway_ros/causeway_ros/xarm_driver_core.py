@@ -15,17 +15,20 @@ Pieces, each usable and testable alone:
   limit — by the arm) with no new trajectory for ``stale_command_s`` is abandoned (hold): the
   producer died or stalled. So ``stale_command_s`` must exceed the producer's period (policy_node:
   0.1 s) and bounds how long one unrefreshed trajectory may run.
-* :class:`ArmServoStreamer` — per servo tick, the target sent with ``set_servo_angle_j`` (rad),
-  rate-limited to ``max_step_per_tick_rad`` per joint (the whole step vector scaled, so the joint
-  space path keeps its direction) and kept inside the joint limits minus the safety margin; while
-  holding it returns nothing: the arm stays at its last servo target.
+* :class:`ArmServoStreamer` (:mod:`causeway_ros.xarm_motion`) — per servo tick, the JTC setpoint
+  through a jerk-limited filter (ruckig: safety.yaml's velocity, acceleration and jerk limits),
+  inside the joint limits minus the safety margin; a hold while moving brakes to rest under the
+  same limits, then nothing is streamed: the arm stays at its last servo target.
 * gripper mapping (xArm Gripper, SDK ``set_gripper_position`` pulses): drive_joint 0 rad (open)
   ↔ 850 pulses, 0.85 rad (closed) ↔ 0 pulses, linear: ``pulse = 850 − 1000·drive_joint`` — the
   same conversion xarm_ros2's xarm_driver uses (``|max_pos − 1000·position|`` with max_pos 850).
 * :class:`XArmDriverCore` — the SDK session: start-up sequence (clean error/warn, motion_enable,
   set_mode(1), set_state(0)), checked calls (a non-zero return code or an exception is a fault →
-  ``set_state(4)``), controller errors reported by the SDK's error/warn callback, the joint-state
-  read-back, and shutdown (``set_mode(0)``, ``set_state(4)``, disconnect).
+  ``set_state(4)``), controller errors reported by the SDK's error/warn callback, the **measured**
+  joint read-back (``get_joint_states(is_radian=True, num=2)``: encoder positions and velocities;
+  never ``get_servo_angle()`` without ``is_real``, which returns the controller's *targets*), the
+  tracking check (last servo target vs measured beyond ``max_tracking_error_rad`` → fault), and
+  shutdown (``set_mode(0)``, ``set_state(4)``, disconnect).
 
 SI units throughout (rad, s); the SDK boundary is radians for joints (``is_radian=True``) and
 pulses for the gripper. Times are ``time.monotonic()`` seconds unless a caller passes its own.
@@ -38,13 +41,14 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import yaml
 
 from causeway_core.jtc import TrajectoryRejected, validate
+from causeway_ros.xarm_motion import ArmServoStreamer, MotionError, ServoCommand, TrackingMonitor  # noqa: F401
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 GRIPPER_JOINT = "drive_joint"
@@ -88,6 +92,7 @@ class XArmDriverConfig:
     gripper_speed_rpm: float = 2000.0
     gripper_deadband_pulse: float = 5.0
     startup_timeout_s: float = 3.0
+    max_tracking_error_rad: float = 0.1
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot_ip, str) or not self.robot_ip:
@@ -95,7 +100,7 @@ class XArmDriverConfig:
         if not isinstance(self.api_factory, str) or ":" not in self.api_factory:
             raise ValueError(f"xarm_driver.api_factory must be 'module:Class', got {self.api_factory!r}")
         for name in ("servo_rate_hz", "joint_state_rate_hz", "gripper_rate_hz", "stale_command_s",
-                     "gripper_speed_rpm", "startup_timeout_s"):
+                     "gripper_speed_rpm", "startup_timeout_s", "max_tracking_error_rad"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"xarm_driver.{name} must be a finite number > 0, got {v!r}")
@@ -106,18 +111,22 @@ class XArmDriverConfig:
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Streamable joint range (rad): URDF limits of robot.yaml shrunk by safety.yaml's margin, and the
-    per-tick step = safety.yaml's max_joint_velocity_rad_s / servo rate."""
+    """Streamable joint range (rad): URDF limits of robot.yaml shrunk by safety.yaml's margin, and
+    safety.yaml's joint velocity, acceleration and jerk limits (the servo targets' ruckig limits)."""
 
     lower: np.ndarray
     upper: np.ndarray
     max_velocity_rad_s: float
+    max_acceleration_rad_s2: float = 10.0
+    max_jerk_rad_s3: float = 100.0
 
     def __post_init__(self) -> None:
         if self.lower.shape != (6,) or self.upper.shape != (6,) or np.any(self.lower >= self.upper):
             raise ValueError("joint limits must be 6 pairs with lower < upper (after the margin)")
-        if not (math.isfinite(self.max_velocity_rad_s) and self.max_velocity_rad_s > 0):
-            raise ValueError(f"max joint velocity must be > 0, got {self.max_velocity_rad_s}")
+        for name in ("max_velocity_rad_s", "max_acceleration_rad_s2", "max_jerk_rad_s3"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"joint limit {name} must be > 0, got {v}")
 
     @classmethod
     def from_config_files(cls, robot_yaml=None, safety_yaml=None) -> "JointLimits":
@@ -134,7 +143,8 @@ class JointLimits:
         margin = safety.joint_limit_margin_rad
         lower = np.array([float(joints[n]["lower"]) for n in ARM_JOINTS]) + margin
         upper = np.array([float(joints[n]["upper"]) for n in ARM_JOINTS]) - margin
-        return cls(lower, upper, float(safety.max_joint_velocity_rad_s))
+        return cls(lower, upper, float(safety.max_joint_velocity_rad_s), float(safety.max_joint_acceleration_rad_s2),
+                   float(safety.max_joint_jerk_rad_s3))
 
 
 # ---------------------------------------------------------------------------------------- JTC
@@ -234,58 +244,6 @@ class TrajectoryChannel:
         return self._active is None or now >= self._active.t_end
 
 
-# ---------------------------------------------------------------------------------------- arm
-
-
-@dataclass(frozen=True)
-class ServoCommand:
-    target: np.ndarray  # (6,) rad, what set_servo_angle_j receives
-    limited: bool  # the per-tick step limit shortened this step
-
-
-REACHED_TOLERANCE_RAD = 1e-9
-
-
-class ArmServoStreamer:
-    """What the arm receives each servo tick (Sec. DESIGN §4 ``xarm_driver``): JTC setpoint, step-limited."""
-
-    def __init__(self, limits: JointLimits, servo_rate_hz: float, stale_command_s: float, q_initial):
-        self.limits = limits
-        self.max_step_per_tick_rad = limits.max_velocity_rad_s / float(servo_rate_hz)
-        self.channel = TrajectoryChannel(ARM_JOINTS, limits.lower, limits.upper, stale_command_s)
-        q0 = np.asarray(q_initial, dtype=float).reshape(-1)
-        if q0.shape != (6,) or not np.all(np.isfinite(q0)):
-            raise ValueError(f"initial joint positions must be 6 finite values, got {q0}")
-        self.setpoint = q0.copy()  # last target streamed (or the measured start)
-
-    def on_trajectory(self, joint_names, points, now: float, start_time: float | None = None) -> None:
-        """Hand a received arm trajectory to the JTC channel (raises TrajectoryRejected: nothing changes)."""
-        self.channel.accept(joint_names, points, now, start=self.setpoint, start_time=start_time)
-
-    def tick(self, now: float) -> ServoCommand | None:
-        """The next servo target, or None: hold (stop streaming; the arm stays at its last target)."""
-        desired = self.channel.sample(now)
-        if desired is None:
-            return None
-        step = desired - self.setpoint
-        largest = float(np.max(np.abs(step)))
-        if largest <= REACHED_TOLERANCE_RAD and self.channel.finished(now):
-            self.channel.hold("idle")  # reached the end: nothing new to stream
-            return None
-        limited = largest > self.max_step_per_tick_rad
-        if limited:
-            step = step * (self.max_step_per_tick_rad / largest)
-        target = np.clip(self.setpoint + step, self.limits.lower, self.limits.upper)
-        # The clip can only lengthen a step when the setpoint itself lies outside the range (an arm
-        # started inside the margin band): limit again, so the arm creeps back in at the step limit.
-        back = target - self.setpoint
-        if float(np.max(np.abs(back))) > self.max_step_per_tick_rad:
-            target = self.setpoint + back * (self.max_step_per_tick_rad / float(np.max(np.abs(back))))
-            limited = True
-        self.setpoint = target
-        return ServoCommand(target.copy(), limited)
-
-
 # ---------------------------------------------------------------------------------------- gripper
 
 
@@ -364,9 +322,16 @@ def load_api_factory(spec: str) -> Callable[..., Any]:
 
 @dataclass
 class JointReading:
-    arm: np.ndarray  # (6,) rad
+    arm: np.ndarray  # (6,) rad, measured (encoders)
     drive_joint: float  # rad
     t: float  # when the arm angles were read
+    arm_velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))  # (6,) rad/s, measured
+    drive_joint_velocity: float = 0.0  # rad/s, from successive gripper readings
+
+
+# get_joint_states (measured positions and velocities) exists from this controller firmware on; before
+# it the SDK can only report targets (get_servo_angle without is_real; is_real needs 1.9.110).
+MIN_FIRMWARE = (1, 9, 0)
 
 
 @dataclass
@@ -384,10 +349,11 @@ class XArmDriverCore:
     call :meth:`on_arm_trajectory` / :meth:`on_gripper_trajectory`. One lock guards the state;
     the SDK serialises its own socket.
 
-    Fault rule: a non-zero return code from any SDK call, an exception from the SDK, or a non-zero
-    controller ``error_code`` from the SDK's error/warn callback stops the arm with
-    ``set_state(4)`` once and stops all streaming for good (restart the driver after clearing the
-    cause). Controller warnings alone are logged, not stopped on.
+    Fault rule: a non-zero return code from any SDK call, an exception from the SDK, a non-zero
+    controller ``error_code`` from the SDK's error/warn callback, or a tracking error (the last
+    servo target and the measured joints apart by more than ``max_tracking_error_rad``) stops the
+    arm with ``set_state(4)`` once and stops all streaming for good (restart the driver after
+    clearing the cause). Controller warnings alone are logged, not stopped on.
     """
 
     def __init__(self, config: XArmDriverConfig, limits: JointLimits, api_factory: Callable[..., Any] | None = None,
@@ -411,6 +377,9 @@ class XArmDriverCore:
         self.gripper_pulse: float | None = None
         self.servo_commands = 0
         self.limited_steps = 0
+        self.braking_steps = 0
+        self.tracking = TrackingMonitor(config.max_tracking_error_rad)
+        self._last_target: np.ndarray | None = None  # the last servo target the arm accepted
         self._closed = False
 
     # ------------------------------------------------------------------ logging
@@ -446,6 +415,11 @@ class XArmDriverCore:
             raise SdkFault(f"could not connect to the xArm at {cfg.robot_ip}: {exc}") from exc
         if not getattr(self.api, "connected", False):
             raise SdkFault(f"could not connect to the xArm at {cfg.robot_ip}")
+        version = getattr(self.api, "version_number", None)
+        if isinstance(version, (tuple, list)) and len(version) >= 3 and all(isinstance(v, int) for v in version[:3]) \
+                and tuple(version[:3]) < MIN_FIRMWARE:
+            raise SdkFault(f"controller firmware {'.'.join(map(str, version[:3]))} cannot report measured joints "
+                           f"(get_joint_states needs >= {'.'.join(map(str, MIN_FIRMWARE))}); update the firmware")
         self.api.register_error_warn_changed_callback(self._on_error_warn)
         self._call("clean_error")
         self._call("clean_warn")
@@ -462,8 +436,9 @@ class XArmDriverCore:
                 raise SdkFault(f"xArm did not become ready within {cfg.startup_timeout_s} s "
                                f"(state {state}, error_code {err}, warn_code {warn})")
             time.sleep(0.02)
-        q0 = self._read_arm()
+        q0, v0 = self._read_arm()
         self.arm = ArmServoStreamer(self.limits, cfg.servo_rate_hz, cfg.stale_command_s, q0)
+        self._last_target = q0.copy()  # streaming starts from where the arm is measured
         if cfg.enable_gripper:
             self._call("set_gripper_mode", 0)
             self._call("set_gripper_enable", True)
@@ -471,7 +446,7 @@ class XArmDriverCore:
             _, pulse = self._call("get_gripper_position")
             self.gripper_pulse = float(pulse)
             self.gripper.setpoint = np.array([pulse_to_drive_joint(self.gripper_pulse)])
-        self.reading = JointReading(q0, self._drive_joint(), self.clock())
+        self.reading = JointReading(q0, self._drive_joint(), self.clock(), v0)
         self._log("info", f"xArm at {cfg.robot_ip} in servo mode (mode 1, state 0); joints {np.round(q0, 4).tolist()}")
 
     # ------------------------------------------------------------------ faults
@@ -564,22 +539,31 @@ class XArmDriverCore:
             if self.fault is not None or self.arm is None:
                 return None
             reason_before = self.arm.channel.hold_reason
-            command = self.arm.tick(now)
-            if command is None:
-                reason = self.arm.channel.hold_reason
-                if reason == "stale_commands" and reason_before != reason:
-                    self.stale_holds += 1
-                    self._log("warn", f"no arm trajectory for {self.config.stale_command_s} s while moving: holding")
+            try:
+                command = self.arm.tick(now)
+            except MotionError as exc:
+                self.stop_for_fault("internal_error", str(exc))
                 return None
-            if command.limited:
+            reason = self.arm.channel.hold_reason
+            if reason == "stale_commands" and reason_before != reason:
+                self.stale_holds += 1
+                self._log("warn", f"no arm trajectory for {self.config.stale_command_s} s while moving: holding "
+                          "(braking to rest)")
+            if command is None:
+                return None
+            if command.braking:
+                self.braking_steps += 1
+            elif command.limited:
                 self.limited_steps += 1
-                self._once("step_limit", "warn",
-                           f"servo step limited to {self.arm.max_step_per_tick_rad:.4f} rad/tick "
-                           f"({self.limits.max_velocity_rad_s} rad/s)")
+                m = self.arm.motion
+                self._once("motion_limit", "warn",
+                           f"servo targets limited to {m.velocity_rad_s} rad/s, {m.acceleration_rad_s2} rad/s^2, "
+                           f"{m.jerk_rad_s3} rad/s^3 (the trajectory asks for more)")
             ok = self._guarded(lambda: self._call("set_servo_angle_j", command.target.tolist(), is_radian=True))
             if ok is None:
                 return None
             self.servo_commands += 1
+            self._last_target = command.target.copy()
             return command.target
 
     def gripper_tick(self, now: float | None = None) -> float | None:
@@ -614,32 +598,53 @@ class XArmDriverCore:
         except Exception:  # noqa: BLE001 - already faulted; keep reporting what can be read
             pass
 
-    def _read_arm(self) -> np.ndarray:
-        _, angles = self._call("get_servo_angle", is_radian=True)
-        q = np.asarray(angles[:6], dtype=float)
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
-            raise SdkFault(f"get_servo_angle returned {angles}")
-        return q
+    def _parse_joint_states(self, ret) -> tuple[np.ndarray, np.ndarray]:
+        _, states = ret
+        try:
+            q = np.asarray(states[0][:6], dtype=float)
+            v = np.asarray(states[1][:6], dtype=float)
+        except (TypeError, IndexError, ValueError) as exc:
+            raise SdkFault(f"get_joint_states returned {states!r}") from exc
+        if q.shape != (6,) or v.shape != (6,) or not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise SdkFault(f"get_joint_states returned {states!r}")
+        return q, v
+
+    def _read_arm(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured joint positions (rad) and velocities (rad/s): the encoders, not the targets."""
+        return self._parse_joint_states(self._call("get_joint_states", is_radian=True, num=2))
 
     def _drive_joint(self) -> float:
         return pulse_to_drive_joint(self.gripper_pulse) if self.gripper_pulse is not None else DRIVE_JOINT_OPEN_RAD
 
     def read_joints(self, now: float | None = None) -> JointReading | None:
-        """Arm angles (get_servo_angle, rad) + the last gripper reading; after a fault, reads quietly."""
+        """Measured arm joints and velocities + the last gripper reading; checks tracking (last servo
+        target vs measured); after a fault, reads quietly (the joint states go on)."""
         now = self.clock() if now is None else now
         if self.fault is None:
-            q = self._guarded(self._read_arm)
-            if q is None:
+            got = self._guarded(self._read_arm)
+            if got is None:
                 return None
         else:
             try:
-                code, angles = self.api.get_servo_angle(is_radian=True)
-                if code != 0:
+                ret = self.api.get_joint_states(is_radian=True, num=2)
+                if ret[0] != 0:
                     return None
-                q = np.asarray(angles[:6], dtype=float)
+                got = self._parse_joint_states(ret)
             except Exception:  # noqa: BLE001 - faulted already
                 return None
-        self.reading = JointReading(q, self._drive_joint(), now)
+        q, v = got
+        drive = self._drive_joint()
+        previous = self.reading
+        dv = 0.0
+        if previous is not None and now > previous.t:
+            dv = (drive - previous.drive_joint) / (now - previous.t)
+        self.reading = JointReading(q, drive, now, v, dv)
+        with self._lock:
+            target = self._last_target
+        if self.fault is None and target is not None:
+            problem = self.tracking.check(target, q)
+            if problem is not None:
+                self.stop_for_fault("tracking_error", problem)
         return self.reading
 
     # ------------------------------------------------------------------ shutdown

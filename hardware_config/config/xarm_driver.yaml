@@ -1,8 +1,8 @@
 # Parameters of `ros2 run causeway_ros xarm_driver --ros-args --params-file <this file>` (the xArm 6 over
 # xarm-python-sdk, for robots without xarm_ros2). Every parameter is declared, with its description,
 # in causeway_ros/xarm_driver.py; the node also reads this file for its defaults.
-# Joint limits and the velocity limit come from robot.yaml and safety.yaml (one source of truth):
-# per servo tick a target moves at most safety.max_joint_velocity_rad_s / servo_rate_hz.
+# Joint limits and the velocity, acceleration and jerk limits of the servo targets come from robot.yaml
+# and safety.yaml (one source of truth); the targets are made by ruckig under them.
 xarm_driver:
   ros__parameters:
     robot_ip: "192.168.1.185"          # the xArm control box (set yours)
@@ -15,3 +15,5 @@ xarm_driver:
     gripper_speed_rpm: 2000.0          # xarm_ros2's default xarm_gripper.speed
     gripper_deadband_pulse: 5.0        # of 850 pulses full stroke
     startup_timeout_s: 3.0
+    max_tracking_error_rad: 0.1        # servo target vs measured joints beyond this on any joint: fault
+                                       #   (at 1 rad/s a 30 ms lag + 8 ms latency is 0.04 rad)

@@ -31,6 +31,7 @@ def _exe(package: str, name: str) -> Path:
     ("sim_bridge", "sim_node", "init_index", "8", "out of range"),
     ("causeway_ros", "xarm_driver", "servo_rate_hz", "1000.0", "out of range"),
     ("causeway_ros", "xarm_driver", "stale_command_ms", "1e9", "out of range"),
+    ("causeway_ros", "xarm_driver", "max_tracking_error_rad", "5.0", "out of range"),  # 5 rad: no check at all
 ])
 def test_out_of_range_parameter_is_refused_at_start(ros_env, package, exe, param, value, says):
     t0 = time.monotonic()

@@ -3,8 +3,11 @@ over real DDS, streaming to the recording XArmAPI double (causeway_ros.xarm_api_
 
 One driver run walks through the phases in order (each marks its start on the monotonic clock,
 which the double's call log shares): start-up, interpolated streaming, gripper, an empty trajectory
-rejected (JTC: the motion continues) then a hold (one point at the measured joints), hold on stale commands, a trajectory beyond the joint limits, an injected controller
-error, and SIGINT. The checks read the double's JSON-lines call log and the /joint_states seen here.
+rejected (JTC: the motion continues) then a hold (one point at the measured joints), hold on stale
+commands, a trajectory beyond the joint limits, an injected controller error, and SIGINT. The
+checks read the double's JSON-lines call log and the /joint_states seen here: the joint states are
+the double's *measured* joints (a first-order lag behind the servo targets, with velocities), and
+the servo targets keep safety.yaml's velocity and acceleration limits (ruckig).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ ARM = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 SERVO_RATE_HZ = 100.0  # hardware_config/config/xarm_driver.yaml default, not overridden here
 STALE_MS = 1500.0  # longer than phase A's 1 s trajectory, which is never refreshed
 MAX_STEP = 1.0 / SERVO_RATE_HZ  # safety.yaml max_joint_velocity_rad_s = 1.0
+MAX_ACCEL_STEP = 10.0 / SERVO_RATE_HZ ** 2  # safety.yaml max_joint_acceleration_rad_s2 = 10: per tick, squared
 
 
 def _trajectory(names, points):
@@ -121,8 +125,12 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         p2 = p1 + np.array([0.10, -0.05, 0.05, -0.10, 0.05, 0.00])
         marks["A"] = time.monotonic()
         arm_pub.publish(_trajectory(ARM, [(p1, 0.5), (p2, 1.0)]))
-        spin(1.5)
-        np.testing.assert_allclose(states[-1][1].position[:6], p2, atol=1e-5)
+        spin(0.6)
+        mid_a = states[-1]  # moving: measured joints and their velocity
+        spin(0.9)
+        np.testing.assert_allclose(states[-1][1].position[:6], p2, atol=1e-4)  # settled (30 ms lag)
+        assert len(mid_a[1].velocity) == 7 and 0.1 < abs(mid_a[1].velocity[0]) < 0.3, list(mid_a[1].velocity)
+        assert np.abs(states[-1][1].velocity[:6]).max() < 0.01
 
         # --- B: gripper closes (drive_joint 0.85 → 0 pulses)
         marks["B"] = time.monotonic()
@@ -147,7 +155,7 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         arm_pub.publish(hold_trajectory(q_hold, 0.1))
         spin(0.8)
         held_c = np.array(states[-1][1].position[:6])
-        np.testing.assert_allclose(held_c, q_hold, atol=1e-9)  # stopped at the measured joints, far from +0.3
+        np.testing.assert_allclose(held_c, q_hold, atol=1e-4)  # stopped at the measured joints, far from +0.3
 
         # --- D: no refresh → stale after STALE_MS while moving → hold
         q_d = np.array(states[-1][1].position[:6])
@@ -204,24 +212,30 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     assert positions == sorted(positions), startup
     assert all(c["kwargs"] == {"is_radian": True} for c in servo)
 
-    # A: rate, interpolation between the points, arrival
+    # A: rate, following the interpolation between the points (within ruckig's lag), arrival
     a = targets(marks["A"], marks["B"])
     mono = np.array([t for t, _ in a])
     interval = float(np.median(np.diff(mono)))
     assert 0.5 / SERVO_RATE_HZ < interval < 2.0 / SERVO_RATE_HZ, f"median servo interval {interval * 1000:.1f} ms"
     path = [q0, p1, p2]
-    assert max(_distance_to_polyline(q, path) for _, q in a) < 1e-9
+    assert max(_distance_to_polyline(q, path) for _, q in a) < 0.01  # ≤ 0.2 rad/s: a few mrad of lag
     seg1 = [q for _, q in a if 0.05 < np.linalg.norm(q - q0) and np.linalg.norm(q - p1) > 0.05
-            and _distance_to_polyline(q, [q0, p1]) < 1e-9]
+            and _distance_to_polyline(q, [q0, p1]) < _distance_to_polyline(q, [p1, p2])]
     seg2 = [q for _, q in a if np.linalg.norm(q - p1) > 0.05 and np.linalg.norm(q - p2) > 0.05
-            and _distance_to_polyline(q, [p1, p2]) < 1e-9]
+            and _distance_to_polyline(q, [p1, p2]) < _distance_to_polyline(q, [q0, p1])]
     assert len(seg1) >= 10 and len(seg2) >= 10, (len(seg1), len(seg2))  # strictly between the points
-    progress = [np.linalg.norm(q - q0) if _distance_to_polyline(q, [q0, p1]) < 1e-9
-                else np.linalg.norm(p1 - q0) + np.linalg.norm(q - p1) for _, q in a]
-    assert all(b >= a_ - 1e-12 for a_, b in zip(progress, progress[1:]))  # never goes back
     near_quarter = [q for t, q in a if abs(t - (marks["A"] + 0.25)) < 0.006]
     assert near_quarter and np.abs(near_quarter[0] - (q0 + p1) / 2).max() < 0.03  # timed from receipt
-    np.testing.assert_allclose(a[-1][1], p2, atol=1e-12)
+    np.testing.assert_allclose(a[-1][1], p2, atol=1e-9)
+    # the /joint_states are the measured joints (get_joint_states), behind the servo targets
+    t_mid, msg_mid = mid_a
+    reads = [c for c in calls if c["method"] == "get_joint_states" and c["mono"] <= t_mid and c["ret"][0] == 0]
+    assert all(c["kwargs"] == {"is_radian": True, "num": 2} for c in calls if c["method"] == "get_joint_states")
+    assert "get_servo_angle" not in methods
+    match = [c for c in reads if np.abs(np.array(c["ret"][1][0][:6]) - np.array(msg_mid.position[:6])).max() < 1e-6]
+    assert match, "a /joint_states sample that no get_joint_states returned"
+    sent_before = [q for t, q in a if t <= match[-1]["mono"]]
+    assert np.abs(sent_before[-1] - np.array(msg_mid.position[:6])).max() > 1e-4  # lag: measured ≠ target
 
     # B: gripper pulses decrease 850 → 0, never waiting on arm motion; drive_joint 0.85 ↔ 0 pulses
     grip = [c for c in calls if c["method"] == "set_gripper_position" and c["mono"] >= marks["B"]
@@ -245,8 +259,8 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     # D: streaming for ~STALE_MS, then nothing
     d = targets(marks["D"], marks["E"])
     last_d = d[-1][0] - marks["D"]
-    assert STALE_MS / 1000 - 0.05 < last_d < STALE_MS / 1000 + 0.1, last_d
-    assert "no arm trajectory for 1.5 s while moving: holding" in out
+    assert STALE_MS / 1000 - 0.05 < last_d < STALE_MS / 1000 + 0.15, last_d  # + braking to rest
+    assert "no arm trajectory for 1.5 s while moving: holding (braking to rest)" in out
 
     # E: rejected, nothing streamed
     assert targets(marks["E"], marks["F"]) == []
@@ -265,6 +279,7 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     all_q = np.array([c["args"][0] for c in ok_servo])
     assert np.all(all_q >= limits.lower - 1e-12) and np.all(all_q <= limits.upper + 1e-12)
     assert np.abs(np.diff(all_q, axis=0)).max() <= MAX_STEP + 1e-9
+    assert np.abs(np.diff(all_q, n=2, axis=0)).max() <= MAX_ACCEL_STEP + 1e-9  # ruckig's acceleration limit
 
     # G: shutdown sequence
     tail = [(c["method"], c["args"]) for c in calls if c["mono"] > marks["F_end"]]

@@ -155,42 +155,91 @@ def test_channel_accepts_zero_end_velocity_and_any_intermediate_velocity():
 
 
 def test_limits_come_from_robot_and_safety_yaml():
-    # robot.yaml joint2 in [-2.059, 2.0944], safety.yaml margin 0.02, velocity 1.0 rad/s
+    # robot.yaml joint2 in [-2.059, 2.0944], safety.yaml margin 0.02, 1.0 rad/s, 10 rad/s^2, 100 rad/s^3
     assert LIMITS.lower[1] == pytest.approx(-2.059 + 0.02)
     assert LIMITS.upper[1] == pytest.approx(2.0944 - 0.02)
     assert LIMITS.max_velocity_rad_s == pytest.approx(1.0)
+    assert LIMITS.max_acceleration_rad_s2 == pytest.approx(10.0) and LIMITS.max_jerk_rad_s3 == pytest.approx(100.0)
 
 
-# ------------------------------------------------------------------ arm streamer
+# ------------------------------------------------------------------ arm streamer (ruckig)
 
 
-def test_streamer_limits_each_tick_and_keeps_direction():
+def _stream(s, t0, seconds, dt=0.01):
+    out = []
+    for k in range(int(round(seconds / dt))):
+        cmd = s.tick(t0 + dt * (k + 1))
+        out.append(None if cmd is None else cmd.target)
+    return out
+
+
+def _derivatives(targets, start, dt=0.01):
+    q = np.vstack([start, start, start, np.array(targets)])  # at rest before the first target
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    j = np.diff(a, axis=0) / dt
+    return v, a, j
+
+
+def test_streamer_limits_velocity_acceleration_and_jerk_and_arrives():
     s = ArmServoStreamer(LIMITS, servo_rate_hz=100.0, stale_command_s=5.0, q_initial=HOME)
     delta = np.array([0.3, -0.15, 0.0, 0.06, 0.0, -0.3])
     s.on_trajectory(ARM_JOINTS, [(HOME + delta, 0.05)], now=0.0)  # 6 rad/s asked, 1 rad/s allowed
-    targets = []
-    for k in range(100):
-        cmd = s.tick(0.01 * (k + 1))
-        if cmd is None:
-            break
-        targets.append(cmd.target)
-    targets = np.array(targets)
-    steps = np.abs(np.diff(np.vstack([HOME, targets]), axis=0))
-    assert steps.max() <= 0.01 + 1e-12
-    assert len(targets) == 30  # 0.3 rad at 0.01 rad/tick, then idle (nothing new to stream)
-    np.testing.assert_allclose(targets[-1], HOME + delta, atol=1e-12)
-    direction = (targets - HOME) / np.linalg.norm(targets - HOME, axis=1, keepdims=True)
-    np.testing.assert_allclose(direction, np.tile(delta / np.linalg.norm(delta), (30, 1)), atol=1e-9)
-    assert s.tick(1.0) is None and s.channel.hold_reason == "idle"
+    out = _stream(s, 0.0, 2.0)
+    targets = [q for q in out if q is not None]
+    assert out[len(targets):] == [None] * (len(out) - len(targets))  # then idle: nothing new to stream
+    v, a, j = _derivatives(targets, HOME)
+    assert np.abs(v).max() <= LIMITS.max_velocity_rad_s + 1e-6
+    assert np.abs(a).max() <= LIMITS.max_acceleration_rad_s2 + 1e-6
+    assert np.abs(j).max() <= LIMITS.max_jerk_rad_s3 + 1e-6
+    np.testing.assert_allclose(targets[-1], HOME + delta, atol=1e-9)
+    # 0.3 rad under 1 rad/s, 10 rad/s^2, 100 rad/s^3 takes ~0.5 s, not the 0.05 s asked
+    assert 0.4 < 0.01 * len(targets) < 0.7, len(targets)
+    # all joints time-synchronised (ruckig): each leaves its start on the first tick and arrives on the last
+    moved = np.abs(np.array(targets) - HOME) > 1e-12
+    assert moved[0][delta != 0].all() and not moved[:, delta == 0].any()
+    assert s.tick(3.0) is None and s.channel.hold_reason == "idle"
 
 
-def test_streamer_brings_a_setpoint_outside_the_margin_back_at_the_step_limit():
+def test_streamer_follows_a_slow_trajectory_closely():
+    s = ArmServoStreamer(LIMITS, 100.0, 5.0, HOME)
+    goal = HOME + np.r_[0.1, 0, 0, 0, 0, 0]  # 0.1 rad/s: far inside the limits
+    s.on_trajectory(ARM_JOINTS, [(goal, 1.0)], now=0.0)
+    out = _stream(s, 0.0, 1.5)
+    mid = out[49]  # t = 0.5 s: the linear setpoint is HOME + 0.05
+    assert abs(mid[0] - (HOME[0] + 0.05)) < 0.005
+    np.testing.assert_allclose([q for q in out if q is not None][-1], goal, atol=1e-9)
+
+
+def test_streamer_brakes_to_rest_under_the_limits_when_commands_go_stale():
+    s = ArmServoStreamer(LIMITS, 100.0, stale_command_s=0.3, q_initial=HOME)
+    s.on_trajectory(ARM_JOINTS, [(HOME + np.r_[2.0, 0, 0, 0, 0, 0], 2.0)], now=0.0)  # 1 rad/s, never refreshed
+    out = _stream(s, 0.0, 1.5)
+    targets = [q for q in out if q is not None]
+    assert s.channel.hold_reason == "stale_commands"
+    v, a, j = _derivatives(targets, HOME)
+    assert np.abs(v[-1]).max() < LIMITS.max_jerk_rad_s3 * 0.01 ** 2  # coming to rest within the last tick
+    assert np.abs(a).max() <= LIMITS.max_acceleration_rad_s2 + 1e-6 and np.abs(j).max() <= LIMITS.max_jerk_rad_s3 + 1e-6
+    moved = targets[-1][0] - HOME[0]
+    assert 0.25 < moved < 0.45, moved  # ~0.3 s of motion + the braking distance, far from +2
+    assert out[-1] is None  # then nothing is streamed
+
+
+def test_streamer_brings_a_setpoint_outside_the_margin_back_without_a_jump():
     start = HOME.copy()
     start[1] = LIMITS.upper[1] + 0.015  # inside the URDF range, outside the margin band
+    goal = start.copy()
+    goal[1] = LIMITS.upper[1] - 0.05
     s = ArmServoStreamer(LIMITS, 100.0, 5.0, start)
-    s.on_trajectory(ARM_JOINTS, [(HOME, 1.0)], now=0.0)
-    cmd = s.tick(0.0)
-    assert abs(cmd.target[1] - start[1]) <= 0.01 + 1e-12 and cmd.limited
+    s.on_trajectory(ARM_JOINTS, [(goal, 0.5)], now=0.0)
+    out = _stream(s, 0.0, 2.0)
+    targets = np.array([q for q in out if q is not None])
+    assert np.all(targets[:, 1] <= start[1] + 1e-12)  # never further out
+    assert abs(targets[0][1] - start[1]) <= LIMITS.max_jerk_rad_s3 * 0.01 ** 3  # jerk-limited first step
+    v, a, _ = _derivatives(targets, start)
+    assert np.abs(v).max() <= LIMITS.max_velocity_rad_s + 1e-6
+    assert np.all(np.diff(targets[:, 1]) <= 1e-12)  # straight in, no overshoot back out
+    np.testing.assert_allclose(targets[-1], goal, atol=1e-9)
 
 
 # ------------------------------------------------------------------ gripper commander
@@ -224,15 +273,35 @@ def test_gripper_commander_holds_at_measured_once_when_commands_go_stale():
 # ------------------------------------------------------------------ SDK session with the double
 
 
-def _core(tmp_path, monkeypatch, **overrides):
+class FakeClock:
+    """One clock for the driver core and the double (monotonic seconds, advanced by the test)."""
+
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _core(tmp_path, monkeypatch, clock=None, api_kwargs=None, **overrides):
     control = tmp_path / "control.json"
     monkeypatch.setenv("CAUSEWAY_XARM_DOUBLE_CONTROL", str(control))
-    monkeypatch.delenv("CAUSEWAY_XARM_DOUBLE_LOG", raising=False)
-    monkeypatch.delenv("CAUSEWAY_XARM_DOUBLE_INITIAL", raising=False)
+    for name in ("LOG", "INITIAL", "LAG_S", "LATENCY_S"):
+        monkeypatch.delenv(f"CAUSEWAY_XARM_DOUBLE_{name}", raising=False)
     logs: list[tuple[str, str]] = []
     cfg = XArmDriverConfig(robot_ip="10.0.0.9", **overrides)
-    core = XArmDriverCore(cfg, LIMITS, api_factory=RecordingXArmAPI, log=lambda lv, m: logs.append((lv, m)))
+    clock = clock or FakeClock()
+    factory = lambda ip, **kw: RecordingXArmAPI(ip, clock=clock, **(api_kwargs or {}), **kw)  # noqa: E731
+    core = XArmDriverCore(cfg, LIMITS, api_factory=factory, log=lambda lv, m: logs.append((lv, m)), clock=clock)
     return core, control, logs
+
+
+def _run(core, clock, seconds, dt=0.01):
+    """The node's servo loop: a servo tick, then the joint read-back, every dt."""
+    for _ in range(int(round(seconds / dt))):
+        clock.t += dt
+        core.servo_tick()
+        core.read_joints()
 
 
 def _methods(core):
@@ -255,13 +324,91 @@ def test_startup_order_and_servo_calls_in_radians(tmp_path, monkeypatch):
     assert calls["set_mode"]["args"] == [1] and calls["set_state"]["args"] == [0]
     assert core.api.calls[0]["args"] == ["10.0.0.9"] and core.api.calls[0]["kwargs"]["is_radian"] is True
     assert calls["set_gripper_mode"]["args"] == [0] and calls["set_gripper_enable"]["args"] == [True]
-    t0 = core.clock()
-    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 0.1)], now=t0)
-    for k in range(12):
-        core.servo_tick(t0 + 0.01 * k)
+    servo_before = len([c for c in core.api.calls if c["method"] == "set_servo_angle_j"])
+    assert servo_before == 0
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 0.1)])
+    _run(core, core.clock, 0.8)
     servo = [c for c in core.api.calls if c["method"] == "set_servo_angle_j"]
-    assert len(servo) == 11 and all(c["kwargs"] == {"is_radian": True} and c["ret"] == 0 for c in servo)
-    np.testing.assert_allclose(core.api.get_servo_angle(is_radian=True)[1][:6], HOME + 0.05, atol=1e-6)
+    assert servo and all(c["kwargs"] == {"is_radian": True} and c["ret"] == 0 for c in servo)
+    np.testing.assert_allclose(servo[-1]["args"][0], HOME + 0.05, atol=1e-9)  # arrived, then idle
+    assert len(servo) < 70
+    # what the driver reads is the measured joints (get_joint_states), not get_servo_angle's targets
+    reads = [c for c in core.api.calls if c["method"] in ("get_joint_states", "get_servo_angle")]
+    assert reads and all(c["method"] == "get_joint_states" and c["kwargs"] == {"is_radian": True, "num": 2}
+                         for c in reads)
+
+
+def test_joint_states_are_measured_and_lag_the_targets_with_velocity(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, _, _ = _core(tmp_path, monkeypatch, clock, stale_command_s=5.0)
+    core.start()
+    goal = HOME + np.r_[0.3, 0, 0, 0, 0, 0]
+    core.on_arm_trajectory(ARM_JOINTS, [(goal, 1.0)])
+    _run(core, clock, 0.5)
+    target = core.api.get_servo_angle(is_radian=True)[1][:6]  # the SDK's targets (get_joint_pos)
+    measured = core.api.get_servo_angle(is_radian=True, is_real=True)[1][:6]  # the encoders
+    reading = core.reading
+    np.testing.assert_allclose(reading.arm, measured, atol=1e-6)
+    lag = target[0] - reading.arm[0]
+    assert 0.005 < lag < 0.05, lag  # 0.3 rad/s behind a 30 ms lag + 8 ms latency: ~0.011 rad
+    assert 0.2 < reading.arm_velocity[0] < 0.4 and np.abs(reading.arm_velocity[1:]).max() < 1e-9
+    _run(core, clock, 1.5)
+    np.testing.assert_allclose(core.reading.arm, goal, atol=1e-4)  # settles on the goal
+    assert abs(core.reading.arm_velocity[0]) < 0.01
+    assert core.fault is None and core.tracking.largest_rad < 0.05
+
+
+def test_a_blocked_arm_is_a_tracking_fault(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, control_file, logs = _core(tmp_path, monkeypatch, clock, stale_command_s=5.0)
+    core.start()
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + np.r_[0.5, 0, 0, 0, 0, 0], 1.0)])
+    _run(core, clock, 0.3)
+    assert core.fault is None
+    _inject(control_file, {"stall": True})  # the joints stop following
+    _run(core, clock, 0.5)
+    assert core.fault is not None and core.fault.cause == "tracking_error", core.fault
+    assert "joint1 tracking error" in core.fault.detail and "> 0.1 rad" in core.fault.detail
+    stop = max(i for i, c in enumerate(core.api.calls) if c["method"] == "set_state")
+    assert core.api.calls[stop]["args"] == [4]
+    assert not [c for c in core.api.calls[stop:] if c["method"] == "set_servo_angle_j"]
+    _run(core, clock, 0.2)
+    assert core.reading.t == pytest.approx(clock.t)  # measured joints still read after the fault
+
+
+def test_tracking_threshold_is_the_parameter(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, _, _ = _core(tmp_path, monkeypatch, clock, api_kwargs={"lag_s": 0.2}, max_tracking_error_rad=0.05,
+                       stale_command_s=5.0)
+    core.start()
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + np.r_[0.8, 0, 0, 0, 0, 0], 1.0)])
+    _run(core, clock, 1.0)  # at ~1 rad/s a 200 ms lag is ~0.2 rad behind
+    assert core.fault is not None and core.fault.cause == "tracking_error"
+
+
+def test_firmware_without_measured_joint_states_is_refused(tmp_path, monkeypatch):
+    core, _, _ = _core(tmp_path, monkeypatch, api_kwargs={"firmware": (1, 8, 3)})
+    with pytest.raises(SdkFault, match="firmware 1.8.3 cannot report measured joints"):
+        core.start()
+    assert "set_servo_angle_j" not in _methods(core) and "motion_enable" not in _methods(core)
+
+
+def test_double_is_a_first_order_lag_behind_a_latency():
+    clock = FakeClock()
+    api = RecordingXArmAPI("10.0.0.9", is_radian=True, clock=clock, lag_s=0.05, latency_s=0.01)
+    api.motion_enable(True)
+    api.set_mode(1)
+    api.set_state(0)
+    q0 = np.array(api.get_joint_states(is_radian=True, num=2)[1][0][:6])
+    assert api.set_servo_angle_j((q0 + 0.1).tolist(), is_radian=True) == 0
+    clock.t += 0.009
+    assert np.abs(np.array(api.get_joint_states(is_radian=True)[1][0][:6]) - q0).max() < 1e-9  # latency
+    clock.t += 0.001 + 0.05  # one time constant after it took effect
+    pos, vel = api.get_joint_states(is_radian=True, num=2)[1]
+    np.testing.assert_allclose(np.array(pos[:6]) - q0, 0.1 * (1 - np.exp(-1)), atol=1e-6)
+    np.testing.assert_allclose(vel[:6], 0.1 * np.exp(-1) / 0.05, atol=1e-4)
+    np.testing.assert_allclose(api.get_servo_angle(is_radian=True)[1][:6], q0 + 0.1, atol=1e-6)  # the target
+    assert len(api.get_joint_states(is_radian=True, num=3)[1]) == 3
 
 
 def test_gripper_tick_uses_pulses_without_waiting_for_arm_motion(tmp_path, monkeypatch):
@@ -285,16 +432,18 @@ def test_gripper_tick_uses_pulses_without_waiting_for_arm_motion(tmp_path, monke
     ],
 )
 def test_sdk_error_stops_the_arm_with_state_4_and_no_more_targets(tmp_path, monkeypatch, control, cause):
-    core, control_file, logs = _core(tmp_path, monkeypatch)
+    clock = FakeClock()
+    core, control_file, logs = _core(tmp_path, monkeypatch, clock)
     core.start()
-    t0 = core.clock()
-    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 1.0)], now=t0)
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 1.0)])
     for k in range(3):
-        assert core.servo_tick(t0 + 0.01 * k) is not None
+        clock.t += 0.01
+        assert core.servo_tick() is not None
     _inject(control_file, control)
     for k in range(3, 10):
+        clock.t += 0.01
         core.read_joints()  # the double fires the error callback here, before the next servo call
-        core.servo_tick(t0 + 0.01 * k)
+        core.servo_tick()
     assert core.fault is not None and cause in core.fault.detail
     m = _methods(core)
     stop = len(m) - 1 - m[::-1].index("set_state")
@@ -305,13 +454,14 @@ def test_sdk_error_stops_the_arm_with_state_4_and_no_more_targets(tmp_path, monk
 
 
 def test_controller_warning_alone_does_not_stop(tmp_path, monkeypatch):
-    core, control_file, logs = _core(tmp_path, monkeypatch)
+    clock = FakeClock()
+    core, control_file, logs = _core(tmp_path, monkeypatch, clock)
     core.start()
-    t0 = core.clock()
-    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 1.0)], now=t0)
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.05, 1.0)])
     _inject(control_file, {"warn_code": 10})
     for k in range(5):
-        core.servo_tick(t0 + 0.01 * k)
+        clock.t += 0.01
+        core.servo_tick()
     assert core.fault is None and core.servo_commands >= 4
     assert any(lv == "warn" and "warn_code 10" in msg for lv, msg in logs)
 
