@@ -46,7 +46,7 @@ VERBS: tuple[Verb, ...] = (
     Verb("replay", "causeway_ros.bag_cli:main_replay", "republish a bag, or re-decode it offline",
          "causeway_ros (source scripts/env.sh)"),
     Verb("view", "causeway_ros.bag_cli:main_view", "write a Rerun recording of a bag", "rerun-sdk"),
-    Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair)", "mcap"),
+    Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair, info, to-lerobot)", "mcap"),
     Verb("scene", "causeway_ros.scene_cli:main", "the cell's object poses: teach one with the TCP, check the file",
          "causeway_ros (source scripts/env.sh)"),
 )

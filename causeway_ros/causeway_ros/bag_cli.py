@@ -2,7 +2,8 @@
 
 - ``causeway bag repair BAG``: rebuild truncated ``.mcap`` files of a bag directory (or one file)
   and ``metadata.yaml``; prints what was recovered per file. ``causeway bag info BAG``: topics,
-  counts, time range and the run's provenance records.
+  counts, time range and the run's provenance records. ``causeway bag to-lerobot RUNS… --out DATASET``:
+  recorded runs → a LeRobotDataset v3, one episode per instruction (:mod:`.bag.to_lerobot`).
 - ``causeway replay BAG [--rate R] [--topics T ...] [--live] [--loop] [--clock HZ]``: republish over
   DDS: the sensor topics only, unless named; named command, joint-state and instruction topics go
   to ``/replay/…`` unless ``--live`` (then refused while a driver/controller subscribes).
@@ -31,7 +32,31 @@ def main_bag(argv: list[str] | None = None) -> int:
     rep.add_argument("--json", action="store_true", help="print the report as JSON")
     info = sub.add_parser("info", help="topics, counts, time range, provenance")
     info.add_argument("bag", type=Path)
+    tl = sub.add_parser("to-lerobot", help="recorded runs -> a LeRobotDataset v3 (one episode per instruction)")
+    tl.add_argument("runs", type=Path, nargs="+", help="run folders (runs/<run>/ with bag/), bag folders or .mcap files")
+    tl.add_argument("--out", type=Path, required=True, help="dataset root to create (must not exist)")
+    tl.add_argument("--repo-id", default="causeway/recorded")
+    tl.add_argument("--fps", type=float, default=10.0, help="frames per second on the bag's clock (the policy rate)")
+    tl.add_argument("--cameras", default="front,wrist", help="comma-separated camera names (/camera/<name>/image_raw)")
+    tl.add_argument("--no-images", action="store_true", help="leave the cameras out")
+    tl.add_argument("--images", action="store_true", help="store PNG frames instead of video")
+    tl.add_argument("--no-objects", action="store_true",
+                    help="leave /causeway/objects out (causeway bundle then needs --scene)")
     args = parser.parse_args(argv)
+    if args.action == "to-lerobot":
+        from .bag.to_lerobot import convert
+
+        try:
+            report = convert(args.runs, args.out, repo_id=args.repo_id, fps=args.fps,
+                             cameras=[c for c in args.cameras.split(",") if c], images=not args.no_images,
+                             video=not args.images, objects=not args.no_objects)
+        except (FileNotFoundError, ValueError) as exc:
+            print(f"causeway bag to-lerobot: {exc}", file=sys.stderr)
+            return 2
+        for e in report.episodes:
+            print(f"{e['run']}: {e['task']!r} {e['frames']} frames ({e['start_s']:.2f}-{e['end_s']:.2f} s)")
+        print(f"wrote {len(report.episodes)} episodes, {report.frames} frames to {args.out}")
+        return 0
 
     if args.action == "repair":
         from .bag.repair import repair_bag

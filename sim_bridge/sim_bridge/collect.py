@@ -52,31 +52,15 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np  # noqa: E402
 
+# The dataset layout is causeway_core's (shared with `causeway bag to-lerobot`); re-exported here.
+from causeway_core.dataset_format import (  # noqa: E402,F401
+    ACTION_NAMES, EE_POSE_NAMES, OBJECT_POSE_NAMES, STATE_NAMES, dataset_features, make_frame,
+)
+from causeway_core.dataset_format import OBJECT_NAMES as _DATASET_OBJECTS  # noqa: E402
 from sim_bridge.scene import OBJECT_NAMES  # noqa: E402
 from sim_bridge.tasks import SIM_TASKS  # noqa: E402
 
-STATE_NAMES = ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint", "gripper"]
-EE_POSE_NAMES = ["x", "y", "z", "qx", "qy", "qz", "qw"]
-ACTION_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "g"]
-OBJECT_POSE_NAMES = [f"{o}.{k}" for o in OBJECT_NAMES for k in EE_POSE_NAMES]
-
-
-def dataset_features(render: bool, width: int = 224, height: int = 224, video: bool = True) -> dict:
-    feats = {
-        "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": STATE_NAMES},
-        "observation.ee_pose": {"dtype": "float32", "shape": (7,), "names": EE_POSE_NAMES},
-        "observation.object_poses": {"dtype": "float32", "shape": (len(OBJECT_POSE_NAMES),),
-                                     "names": OBJECT_POSE_NAMES},
-        "action": {"dtype": "float32", "shape": (7,), "names": ACTION_NAMES},
-    }
-    if render:
-        for cam in ("front", "wrist"):
-            feats[f"observation.images.{cam}"] = {
-                "dtype": "video" if video else "image",
-                "shape": (height, width, 3),
-                "names": ["height", "width", "channels"],
-            }
-    return feats
+assert tuple(OBJECT_NAMES) == _DATASET_OBJECTS, "the sim's objects must be the dataset layout's, in order"
 
 
 def _quat_xyzw(R: np.ndarray) -> np.ndarray:
@@ -88,20 +72,10 @@ def _quat_xyzw(R: np.ndarray) -> np.ndarray:
 
 
 def frame_from(obs: dict, action: np.ndarray, instruction: str, render: bool) -> dict:
-    state = np.concatenate([obs["joint_positions"], [obs["gripper"]]]).astype(np.float32)
-    ee = np.concatenate([obs["ee_position"], _quat_xyzw(obs["ee_rotation"])]).astype(np.float32)
-    objs = np.concatenate([np.concatenate(obs["objects"][n]) for n in OBJECT_NAMES]).astype(np.float32)
-    frame = {
-        "observation.state": state,
-        "observation.ee_pose": ee,
-        "observation.object_poses": objs,
-        "action": np.asarray(action, np.float32),
-        "task": instruction,
-    }
-    if render:
-        frame["observation.images.front"] = obs["images"]["front"]
-        frame["observation.images.wrist"] = obs["images"]["wrist"]
-    return frame
+    state = np.concatenate([obs["joint_positions"], [obs["gripper"]]])
+    ee = np.concatenate([obs["ee_position"], _quat_xyzw(obs["ee_rotation"])])
+    images = {cam: obs["images"][cam] for cam in ("front", "wrist")} if render else None
+    return make_frame(state, ee, obs["objects"], action, instruction, images)
 
 
 def instruction_of(task: str) -> str:
