@@ -1,6 +1,11 @@
 """Headless MuJoCo twin: sim_node + policy_node + recorder, all on sim time.
 
-    ros2 launch causeway_ros sim.launch.py policy:=checkpoints/sim/flow task:=button init_index:=0
+    ros2 launch causeway_ros sim.launch.py policy:=checkpoints/sim/flow task:=button init_index:=0 \
+        [objects:=ground_truth|scene] [scene_file:=...]
+
+objects:=scene runs the robot's object source in place of the sim's ground truth: sim_node with
+ground_truth_objects:=false and scene_publisher on the scene file (whose poses are the layout of
+init_index 0 unless taught: `causeway scene teach OBJECT` against the sim).
 
 Untested in the build environment (no ROS launch tools there); `causeway bringup --sim` starts the
 same executables with the same parameters.
@@ -11,7 +16,8 @@ from pathlib import Path
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.conditions import IfCondition
+from launch.substitutions import EqualsSubstitution, LaunchConfiguration, NotEqualsSubstitution
 from launch_ros.actions import Node
 
 
@@ -23,9 +29,19 @@ def generate_launch_description():
         DeclareLaunchArgument("task", default_value="button", description="initial scene layout task"),
         DeclareLaunchArgument("init_index", default_value="0", description="initial-state index 0..7"),
         DeclareLaunchArgument("seed", default_value="0"),
+        DeclareLaunchArgument("objects", default_value="ground_truth", choices=["ground_truth", "scene"],
+                              description="source of /causeway/objects: the sim's ground truth or scene_publisher"),
+        DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
+                              description="scene file scene_publisher publishes (objects:=scene)"),
         Node(
             package="sim_bridge", executable="sim_node", output="screen",
-            parameters=[{"use_sim_time": False, "task": arg("task"), "init_index": arg("init_index"), "seed": arg("seed")}],
+            parameters=[{"use_sim_time": False, "task": arg("task"), "init_index": arg("init_index"), "seed": arg("seed"),
+                         "ground_truth_objects": NotEqualsSubstitution(arg("objects"), "scene")}],
+        ),
+        Node(
+            package="causeway_ros", executable="scene_publisher", output="screen",
+            parameters=[{"scene_file": arg("scene_file"), "use_sim_time": True}],
+            condition=IfCondition(EqualsSubstitution(arg("objects"), "scene")),
         ),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",

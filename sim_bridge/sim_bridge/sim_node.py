@@ -3,7 +3,8 @@
 A thin shell over :class:`sim_bridge.world.SimWorld` (DESIGN.md §4). Publishes what
 joint_state_broadcaster, the cameras and perception publish on the robot — ``/joint_states``
 (joint1…joint6 + drive_joint; reliable, volatile, keep last 10, as joint_state_broadcaster), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
-``/causeway/objects`` (ground-truth poses), ``/clock`` (sim time) — and consumes the two
+``/causeway/objects`` (ground-truth poses; not with ``ground_truth_objects:=false``, where another
+node publishes them as on the robot: scene_publisher), ``/clock`` (sim time) — and consumes the two
 JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory: a
 message the real controller discards — empty, partial, unknown joints — is logged and changes
 nothing; holding is a one-point trajectory at the measured joints).
@@ -65,6 +66,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("camera_rate_hz", 10.0, "camera publication rate"),
     ("joint_state_rate_hz", 50.0, "physics tick and /joint_states rate (divides 1/timestep)"),
     ("objects_rate_hz", 10.0, "/causeway/objects rate"),
+    ("ground_truth_objects", True, "publish the sim's ground-truth /causeway/objects (false: another node "
+                                   "publishes them, e.g. scene_publisher, as on the robot)"),
     ("status_rate_hz", 2.0, "/sim/task_status rate"),
     ("real_time_factor", 1.0, "sim seconds per wall second (0 = as fast as possible)"),
 )
@@ -138,7 +141,9 @@ class SimNode(Node):
         self.info_pubs = {c: self.create_publisher(CameraInfo, f"/camera/{c}/camera_info", qos_profile_sensor_data)
                           for c in ("front", "wrist")}
         self.infos = {c: camera_info(cfg.width, cfg.height, cfg.fovy_deg) for c, cfg in self.world.cameras.items()}
-        self.objects_pub = self.create_publisher(ObjectPoses, "/causeway/objects", 10)
+        self.ground_truth_objects = bool(p("ground_truth_objects"))
+        self.objects_pub = (self.create_publisher(ObjectPoses, "/causeway/objects", 10)
+                            if self.ground_truth_objects else None)
         self.status_pub = self.create_publisher(String, "/sim/task_status", STATUS_QOS)
         self.create_subscription(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", self._on_arm, COMMAND_QOS)
         self.create_subscription(
@@ -203,7 +208,8 @@ class SimNode(Node):
         self._publish_joints(stamp)
         if self.t + 1e-9 >= self.next["objects"]:
             self.next["objects"] += self.periods["objects"]
-            self._publish_objects(stamp)
+            if self.objects_pub is not None:
+                self._publish_objects(stamp)
         if self.render and self.t + 1e-9 >= self.next["camera"]:
             self.next["camera"] += self.periods["camera"]
             self._publish_images(stamp)

@@ -122,6 +122,38 @@ def test_scene_publisher_refuses_a_bad_file_at_start(ros_env, tmp_path, change, 
 
 
 @pytest.mark.sim
+def test_the_sim_without_ground_truth_objects_takes_the_scene_publishers(ros_env, ros_client, tmp_path):
+    """sim_node ground_truth_objects:=false publishes no /causeway/objects: with scene_publisher
+    running, every message on the topic is the scene file's."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    from causeway_msgs.msg import ObjectPoses
+
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump(SCENE, sort_keys=False))
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "scene_publisher")]
+    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "ground_truth_objects:=false"],
+                              env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
+             subprocess.Popen([str(SCENE_PUBLISHER), "--ros-args", "-p", f"scene_file:={scene}", "-p", "rate_hz:=5.0"],
+                              env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
+    node, executor = ros_client
+    try:
+        joints, objects = [], []
+        node.create_subscription(JointState, "/joint_states", joints.append, qos_profile_sensor_data)
+        node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
+        assert _spin_until(executor, lambda: len(joints) >= 150 and len(objects) >= 5, 60), \
+            (tmp_path / "sim_node.log").read_text()  # 3 s of sim at 50 Hz: sim_node alone would have sent 30
+        assert all(list(m.names) == ["bowl", "plate", "button"] for m in objects)
+        assert all(m.poses[0].position.x == pytest.approx(0.41) for m in objects)
+    finally:
+        for proc in procs:
+            _stop(proc)
+        for log in logs:
+            log.close()
+
+
+@pytest.mark.sim
 def test_scene_teach_writes_the_tcp_position_from_the_sim(ros_env, ros_client, tmp_path):
     from builtin_interfaces.msg import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data

@@ -116,3 +116,15 @@ def test_robot_launch_starts_the_scene_publisher_on_the_scene_file_by_default(mo
     assert type(cond).__name__ == "IfCondition"
     assert cond.args == (stubs["launch.substitutions"].EqualsSubstitution(lc("objects"), "scene"),)
     assert set(nodes) == {"policy_node", "xarm_driver", "recorder", "scene_publisher"}
+
+
+def test_sim_launch_can_run_the_scene_publisher_in_place_of_the_ground_truth(monkeypatch):
+    stubs, args, nodes = _run(LAUNCH / "sim.launch.py", monkeypatch)
+    subs = stubs["launch.substitutions"]
+    lc = subs.LaunchConfiguration
+    assert args["objects"]["default_value"] == "ground_truth" and set(args["objects"]["choices"]) == {"ground_truth", "scene"}
+    sim = nodes["sim_node"]["parameters"][0]
+    assert sim["ground_truth_objects"] == subs.NotEqualsSubstitution(lc("objects"), "scene")
+    pub = nodes["scene_publisher"]
+    assert pub["condition"].args == (subs.EqualsSubstitution(lc("objects"), "scene"),)
+    assert pub["parameters"] == [{"scene_file": lc("scene_file"), "use_sim_time": True}]
