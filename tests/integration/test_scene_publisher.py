@@ -217,3 +217,48 @@ def test_scene_teach_writes_the_tcp_position_from_the_sim(ros_env, ros_client, t
     finally:
         _stop(sim)
         log.close()
+
+
+@pytest.mark.models
+@pytest.mark.slow  # the policy node loads a bundle (~30-90 s on 2 shared cores)
+def test_the_policy_node_holds_without_object_poses_and_moves_with_the_scene_publisher(dev_bundle, ros_env, tmp_path):
+    """The robot as robot.launch.py started it before: nothing publishes /causeway/objects, so the
+    policy node holds (missing_objects) after an instruction; with scene_publisher it streams."""
+    import os
+
+    from support.fake_robot import FakeRobot
+
+    policy_log = open(tmp_path / "policy_node.log", "w")
+    env = dict(ros_env, PYTHONPATH=f"{REPO / 'tests'}{os.pathsep}{ros_env.get('PYTHONPATH', '')}")
+    policy = subprocess.Popen([str(INSTALL / "causeway_ros" / "lib" / "causeway_ros" / "policy_node"), "--ros-args",
+                               "--params-file", str(REPO / "hardware_config" / "config" / "policy_node.yaml"),
+                               "-p", f"policy:={dev_bundle}", "-p", "device:=cpu"],
+                              env=env, stdout=policy_log, stderr=subprocess.STDOUT)
+    robot = FakeRobot()
+    robot.publish["objects"] = False
+    publisher = None
+    try:
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or policy.poll() is not None,
+                                180), (tmp_path / "policy_node.log").read_text()
+        assert policy.poll() is None, (tmp_path / "policy_node.log").read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: robot.rejections().get("missing_objects", 0) >= 5, 60), robot.rejections()
+        assert not robot.moves(0)
+        scene = tmp_path / "scene.yaml"
+        scene.write_text(yaml.safe_dump(SCENE, sort_keys=False))
+        t_start = time.monotonic()
+        publisher = subprocess.Popen([str(SCENE_PUBLISHER), "--ros-args", "-p", f"scene_file:={scene}"],
+                                     env=ros_env, stdout=open(tmp_path / "scene_publisher.log", "w"),
+                                     stderr=subprocess.STDOUT)
+        assert robot.spin_until(lambda: len(robot.moves(t_start)) >= 5, 120), \
+            (robot.rejections(), (tmp_path / "policy_node.log").read_text()[-2000:])
+        held = robot.rejections().get("missing_objects", 0)
+        robot.spin_for(1.0)
+        assert robot.rejections().get("missing_objects", 0) == held  # no more holds for want of poses
+        assert robot.last_status().target_task == "plate"
+    finally:
+        robot.close()
+        if publisher is not None:
+            _stop(publisher)
+        _stop(policy)
+        policy_log.close()

@@ -31,7 +31,7 @@ class FakeRobot:
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.q = np.array(q, dtype=float)
-        self.publish = {"joints": True, "front": True, "wrist": True}
+        self.publish = {"joints": True, "front": True, "wrist": True, "objects": True}
         self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
         self.arm_cmds: list[tuple[float, object]] = []
         self.arm_q: list[np.ndarray] = []  # self.q at each command's receipt
@@ -73,6 +73,8 @@ class FakeRobot:
                 img.header.stamp = stamp
                 img.data = self.image.tobytes()
                 pub.publish(img)
+        if not self.publish["objects"]:  # e.g. the robot with nothing publishing the object poses
+            return
         objs = ObjectPoses(stamp=stamp)
         for name, xyz in {"button": (0.26, -0.12, 0.04), "bowl": (0.40, 0.08, 0.02), "plate": (0.27, 0.30, 0.01),
                           "shelf": (0.55, 0.30, 0.12), "corn": (0.47, -0.10, 0.02), "drawer": (0.47, -0.36, 0.05)}.items():
