@@ -8,7 +8,9 @@ required without (the robot runs a bundle made for it). Without ``--instruction`
 waits for ``/causeway/instruction``.
 
 Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, ``causeway_ros
-recorder`` (unless --no-record), each with the parameters the launch files pass. Logs and the
+recorder`` (unless --no-record), ``causeway_ros scene_publisher`` (``--objects scene``: the default on
+the robot, as robot.launch.py; in the sim it replaces sim_node's ground truth, as sim.launch.py
+``objects:=scene``), each with the parameters the launch files pass. Logs and the
 MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops everything cleanly (SIGINT first, so
 the bag is finalised) and writes ``summary.json``.
 """
@@ -27,6 +29,7 @@ from causeway_core.paths import REPO_ROOT, config_file, runs_dir
 from causeway_ros.processes import NodeProcess, node, stop_all, wait_alive
 
 SIM_POLICY = REPO_ROOT / "checkpoints" / "sim" / "flow"  # the committed sim head: --sim without --policy
+OBJECT_SOURCES = ("ground_truth", "scene", "none")
 
 
 def new_run_dir(name: str) -> Path:
@@ -64,15 +67,29 @@ class StackSpec:
     instruction: str = ""
     real_time_factor: float = 1.0  # sim seconds per wall second (sim only; see sim_node)
     extra_policy_params: dict = field(default_factory=dict)
+    objects: str = ""  # source of /causeway/objects: ground_truth (sim), scene (scene_publisher), none; "" = the mode's
+    scene_file: Path | None = None  # scene_publisher's file (None: hardware_config/config/scene.yaml)
+
+    def objects_source(self) -> str:
+        source = self.objects or ("ground_truth" if self.sim else "scene")
+        if source not in OBJECT_SOURCES or (source == "ground_truth" and not self.sim):
+            raise ValueError(f"objects {source!r}: choose from {['scene', 'none'] + (['ground_truth'] if self.sim else [])}")
+        return source
 
     def nodes(self, env: dict[str, str] | None = None) -> list[NodeProcess]:
         env = dict(env or os.environ)
         logs = self.run_dir / "logs"
         out: list[NodeProcess] = []
+        objects = self.objects_source()
         if self.sim:
             out.append(node("sim_bridge", "sim_node",
                             {"task": self.task, "init_index": self.init_index, "seed": self.seed,
-                             "real_time_factor": self.real_time_factor}, logs, env))
+                             "real_time_factor": self.real_time_factor,
+                             **({} if objects == "ground_truth" else {"ground_truth_objects": False})}, logs, env))
+        if objects == "scene":
+            out.append(node("causeway_ros", "scene_publisher",
+                            {"scene_file": str(self.scene_file or config_file("scene.yaml")), "use_sim_time": self.sim},
+                            logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
             "use_sim_time": self.sim,
@@ -117,7 +134,14 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--instruction", default="", help="initial instruction")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
     parser.add_argument("--name", default="bringup")
+    parser.add_argument("--objects", choices=OBJECT_SOURCES, default=None,
+                        help="source of /causeway/objects: ground_truth (sim_node's; the --sim default), scene "
+                             "(scene_publisher; the robot's default) or none (another node publishes them)")
+    parser.add_argument("--scene-file", type=Path, default=None,
+                        help="the scene file scene_publisher publishes (default hardware_config/config/scene.yaml)")
     args = parser.parse_args(argv)
+    if args.objects == "ground_truth" and not args.sim:
+        parser.error("--objects ground_truth needs --sim (the robot has no ground truth)")
     if args.policy is None:
         if not args.sim:
             parser.error("--policy is required without --sim (the sim head is for the sim only)")
@@ -127,7 +151,8 @@ def main(argv: list[str]) -> int:
     run_dir = new_run_dir(args.name)
     spec = StackSpec(policy=args.policy.resolve(), run_dir=run_dir, sim=args.sim, method=args.method,
                      task=args.task, init_index=args.init_index, seed=args.seed, device=args.device,
-                     record=not args.no_record, instruction=args.instruction)
+                     record=not args.no_record, instruction=args.instruction, objects=args.objects or "",
+                     scene_file=args.scene_file.resolve() if args.scene_file else None)
     nodes = [n.start() for n in spec.nodes()]
     print(f"causeway bringup: {', '.join(n.name for n in nodes)} started; logs in {run_dir}/logs")
     t0 = time.monotonic()

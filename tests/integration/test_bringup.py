@@ -37,6 +37,30 @@ def test_the_sim_keeps_running_unknown_instructions_bare_the_robot_holds(tmp_pat
     assert not any(a.startswith("unknown_instruction") for a in robot)  # policy_node.yaml: hold
 
 
+def _argv(spec: StackSpec) -> dict[str, list[str]]:
+    return {n.name: n.argv for n in spec.nodes()}
+
+
+def test_the_robot_gets_the_scene_publisher_the_sim_its_ground_truth(tmp_path):
+    from causeway_core.paths import config_file
+
+    robot = _argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False))
+    assert set(robot) == {"policy_node", "scene_publisher"}  # as robot.launch.py objects:=scene
+    assert f"scene_file:={config_file('scene.yaml')}" in robot["scene_publisher"]
+    assert "use_sim_time:=false" in robot["scene_publisher"]
+    sim = _argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False))
+    assert set(sim) == {"sim_node", "policy_node"}
+    assert not any(a.startswith("ground_truth_objects") for a in sim["sim_node"])
+    scene = _argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, objects="scene",
+                            scene_file=tmp_path / "s.yaml"))
+    assert "ground_truth_objects:=false" in scene["sim_node"]
+    assert f"scene_file:={tmp_path / 's.yaml'}" in scene["scene_publisher"] and "use_sim_time:=true" in scene["scene_publisher"]
+    assert set(_argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False, objects="none"))) == \
+        {"policy_node"}
+    with pytest.raises(ValueError, match="objects 'ground_truth'"):
+        StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False, objects="ground_truth").nodes()
+
+
 def test_bringup_needs_a_policy_without_sim(tmp_path, monkeypatch, capsys):
     from causeway_ros.bringup import main
 
@@ -44,6 +68,9 @@ def test_bringup_needs_a_policy_without_sim(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit):
         main(["--no-record"])
     assert "--policy is required without --sim" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--no-record", "--policy", str(SIM_POLICY), "--objects", "ground_truth"])
+    assert "--objects ground_truth needs --sim" in capsys.readouterr().err
     assert not (tmp_path / "runs").exists()
 
 
