@@ -8,7 +8,8 @@ instruction) at the 10 Hz policy rate, after a second of idle arm before the ins
 converted dataset carries the recorded joints, FK of them as the EE pose, and the executed TCP
 motion as the action; its T* is made from the same demonstration step as the collected dataset's,
 with the same gripper state, within 0.5 mm (the collected ee_pose lags the joints by one physics
-step, test_demos_joints_only.py)."""
+step, test_demos_joints_only.py). And a bag the recorder itself wrote of a live sim_node run
+converts (the recorder's topics, QoS and schemas as they come)."""
 
 from __future__ import annotations
 
@@ -192,3 +193,90 @@ def test_bad_runs_are_refused(recorded, tmp_path):
     assert main_bag(["to-lerobot", str(tmp_path / "nothing"), "--out", str(tmp_path / "o1")]) == 2
     assert main_bag(["to-lerobot", str(runs[0][0]), "--out", str(tmp_path / "o2"), "--cameras", "side"]) == 2
     assert not (tmp_path / "o2").exists()
+
+
+@pytest.mark.slow  # sim_node + recorder over DDS for a few seconds (~40 s on 2 shared cores)
+def test_a_run_the_recorder_recorded_from_sim_node_converts(ros_env, tmp_path):
+    """The recorder's own bag of a live sim_node run, driven like a teleoperator (an instruction,
+    then joint1 +0.3 rad over 2 s and a half-closed gripper), converts to one episode LeRobot reads."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import rclpy
+    import rclpy.executors
+    from builtin_interfaces.msg import Duration
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from causeway_ros.bag_cli import main_bag
+
+    repo = Path(__file__).resolve().parents[2]
+    sim_exe = repo / "ros2_ws" / "install" / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
+    run = tmp_path / "run"
+    recorder = subprocess.Popen([sys.executable, "-m", "causeway_ros.recorder", "--bag-dir", str(run / "bag")],
+                                env=ros_env, stdout=open(tmp_path / "recorder.log", "w"), stderr=subprocess.STDOUT)
+    sim = subprocess.Popen([str(sim_exe), "--ros-args", "-p", "task:=plate", "-p", "init_index:=1"],
+                           env=ros_env, stdout=open(tmp_path / "sim_node.log", "w"), stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("teleop", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+    def spin_until(pred, timeout):
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.05)
+            if pred():
+                return True
+        return False
+
+    try:
+        joints = []
+        node.create_subscription(JointState, "/joint_states", joints.append, qos_profile_sensor_data)
+        instr = node.create_publisher(String, "/causeway/instruction", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        arm = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", reliable)
+        grip = node.create_publisher(JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", reliable)
+        assert spin_until(lambda: len(joints) > 5 and instr.get_subscription_count() > 0
+                          and arm.get_subscription_count() >= 2 and grip.get_subscription_count() >= 2, 90), \
+            (tmp_path / "sim_node.log").read_text() + (tmp_path / "recorder.log").read_text()
+        spin_until(lambda: False, 1.0)  # a second of arm before the instruction: not in the episode
+        q0 = np.array(joints[-1].position[:6])
+        instr.publish(String(data="put the bowl on the plate"))
+        spin_until(lambda: False, 0.3)
+        target = q0.copy()
+        target[0] += 0.3
+        arm.publish(JointTrajectory(joint_names=[f"joint{i}" for i in range(1, 7)], points=[
+            JointTrajectoryPoint(positions=[float(x) for x in target], time_from_start=Duration(sec=2))]))
+        grip.publish(JointTrajectory(joint_names=["drive_joint"], points=[
+            JointTrajectoryPoint(positions=[0.425], time_from_start=Duration(sec=1))]))
+        spin_until(lambda: False, 3.5)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        for proc in (sim, recorder):
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    assert recorder.returncode == 0, (tmp_path / "recorder.log").read_text()
+    out = tmp_path / "dataset"
+    assert main_bag(["to-lerobot", str(run), "--out", str(out), "--images", "--repo-id", "test/live"]) == 0
+    ds = LeRobotDataset("test/live", root=out)
+    assert ds.num_episodes == 1 and set(ds.meta.tasks.index) == {"put the bowl on the plate"}
+    assert 25 <= ds.num_frames <= 45, ds.num_frames  # ~3.8 s at 10 Hz (sim time ~ wall time)
+    state = np.stack([ds[i]["observation.state"].numpy() for i in range(ds.num_frames)])
+    action = np.stack([ds[i]["action"].numpy() for i in range(ds.num_frames)])
+    assert abs(state[0, 0] - q0[0]) < 0.02 and abs(state[-1, 0] - (q0[0] + 0.3)) < 0.02  # joint1 swept 0.3 rad
+    assert np.allclose(action[-5:, 6], 0.5, atol=1e-3)  # the gripper command: 0.425 rad = closure 0.5
+    assert 0.0 < np.linalg.norm(action[:, :3], axis=1).max() < 0.05  # TCP motion per tick, m
+    assert ds[0]["observation.images.front"].shape == (3, 224, 224)
+    assert ds[0]["observation.object_poses"].shape == (42,)
