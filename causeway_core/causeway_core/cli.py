@@ -43,6 +43,8 @@ VERBS: tuple[Verb, ...] = (
          "causeway_ros (source scripts/env.sh)"),
     Verb("bringup", "causeway_ros.cli:bringup", "start sim_node/policy_node/recorder",
          "causeway_ros (source scripts/env.sh)"),
+    Verb("arm", "causeway_ros.cli:arm", "enable/disable the xArm driver's motion (the operator's step after a fault)",
+         "causeway_ros (source scripts/env.sh)"),
     Verb("replay", "causeway_ros.bag_cli:main_replay", "republish a bag, or re-decode it offline",
          "causeway_ros (source scripts/env.sh)"),
     Verb("view", "causeway_ros.bag_cli:main_view", "write a Rerun recording of a bag", "rerun-sdk"),

@@ -22,8 +22,9 @@ re-decodes the same chunks offline. A seed from the observation stamp would not 
 Holding (a one-point trajectory to the last measured joints, reached in one control period:
 Jazzy's JointTrajectoryController discards an empty trajectory) happens on
 stale joint states or images, on an IK target that did not converge, on an instruction that names no task (``unknown_instruction: hold``,
-the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out, and between
-``~/stop`` and ``~/resume``. Every rejection is counted in /causeway/status and logged once per
+the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out,
+between ``~/stop`` and ``~/resume``, and while the own xArm driver's /diagnostics status is not OK (a
+latched fault or motion disabled: cause ``driver_fault``, until ``causeway arm enable``). Every rejection is counted in /causeway/status and logged once per
 cause.
 """
 
@@ -42,6 +43,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -53,6 +55,9 @@ from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
 from causeway_ros import ros_conversions as conv
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# The own xArm driver's DiagnosticStatus (causeway_ros.xarm_driver.DIAGNOSTIC_NAME; kept here so the
+# node does not import the driver): anything but OK — a latched fault, motion disabled — holds the arm.
+DRIVER_DIAGNOSTIC_NAME = "xarm_driver: arm"
 INSTRUCTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 MAX_INSTRUCTION_CHARS = 512
 
@@ -166,6 +171,7 @@ class PolicyNode(Node):
         self._cursor: _ChunkCursor | None = None
         self._stopped = False
         self._unknown_hold = False  # the instruction names no task and unknown_instruction is hold
+        self._driver_fault: str | None = None  # the driver's last non-OK diagnostics message
         self._holding_reason: str | None = None
         self._last_message = ""
         self._chunks = 0
@@ -184,6 +190,7 @@ class PolicyNode(Node):
             )
         self.create_subscription(ObjectPoses, "/causeway/objects", self._on_objects, 10)
         self.create_subscription(String, "/causeway/instruction", self._on_instruction, INSTRUCTION_QOS)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, COMMAND_QOS)
         self.arm_pub = self.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", COMMAND_QOS)
         self.gripper_pub = self.create_publisher(
             JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", COMMAND_QOS
@@ -252,6 +259,24 @@ class PolicyNode(Node):
                 objs[str(name)] = p
         with self._lock:
             self._objects = objs
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The own driver's status: a fault (ERROR) or motion disabled (WARN) holds until it is OK
+        again (an operator's ``causeway arm enable``); then the node re-plans from the current state."""
+        for st in msg.status:
+            if st.name != DRIVER_DIAGNOSTIC_NAME:
+                continue
+            level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
+            ok = level == DiagnosticStatus.OK[0]
+            with self._lock:
+                before, self._driver_fault = self._driver_fault, None if ok else (st.message or "driver not OK")
+                if before is not None and ok:
+                    self._cursor = None  # resume from where the arm is, not from a chunk decoded before
+            if before is None and not ok:
+                self.get_logger().warning(f"driver reports: {st.message} — holding")
+            elif before is not None and ok:
+                self.get_logger().info("driver OK again: resuming")
+                self._request_plan()
 
     def _on_instruction(self, msg: String) -> None:
         self._apply_instruction(msg.data)
@@ -343,6 +368,10 @@ class PolicyNode(Node):
     def _control_tick(self) -> None:
         if self._stopped:
             return
+        driver_fault = self._driver_fault
+        if driver_fault is not None:
+            self._hold("driver_fault", f"xarm_driver: {driver_fault}")
+            return
         obs = self._snapshot()
         if obs is None:
             return
@@ -407,7 +436,7 @@ class PolicyNode(Node):
             if not self._plan_requested.wait(timeout=0.1):
                 continue
             self._plan_requested.clear()
-            if self._stopped or self.controller.instruction is None or self._unknown_hold:
+            if self._stopped or self.controller.instruction is None or self._unknown_hold or self._driver_fault:
                 self._plan_done()
                 continue
             obs = self._snapshot()

@@ -14,13 +14,23 @@ refuses to start) and ``get_gripper_position``.
 
 Trajectories follow JointTrajectoryController's rules (:mod:`causeway_core.jtc`): an empty, partial
 or otherwise invalid trajectory is rejected and the motion in progress continues; holding is a
-one-point trajectory at the measured joints. Stops: no trajectory for ``stale_command_ms`` while
-moving → hold (stop streaming; the arm stays at its last servo target); a non-zero SDK return code, an SDK
-exception, a controller error or a tracking error (last servo target vs measured beyond
-``max_tracking_error_rad``) → ``set_state(4)`` and no more motion until restarted. Targets never
-leave the joint limits (robot.yaml minus safety.yaml's margin) and follow safety.yaml's joint
-velocity, acceleration and jerk limits (ruckig, :mod:`causeway_ros.xarm_motion`). SIGINT/SIGTERM: streaming stops,
-then ``set_mode(0)``, ``set_state(4)``, disconnect.
+one-point trajectory at the measured joints. No trajectory for ``stale_command_ms`` while moving →
+hold (brake to rest under the limits, then stop streaming; the arm stays at its last servo target).
+Targets never leave the joint limits (robot.yaml minus safety.yaml's margin) and follow
+safety.yaml's joint velocity, acceleration and jerk limits (ruckig, :mod:`causeway_ros.xarm_motion`).
+
+A lifecycle node; faults latch. Start-up configures it (connect, read the measured joints, publish
+/joint_states and /diagnostics) and moves nothing: no ``clean_error``, no ``motion_enable``, no
+servo mode. Motion needs an operator's activation — ``causeway arm enable``, or the lifecycle
+service ``/xarm_driver/change_state`` (activate) — which cleans the controller's error/warning,
+enables motion and enters servo mode (mode 1, state 0). A non-zero SDK return code, an SDK
+exception, a controller error (also one already present at start-up) or a tracking error (last
+servo target vs measured beyond ``max_tracking_error_rad``) → ``set_state(4)`` at once, and the node
+deactivates itself: trajectories are ignored, ``/joint_states`` goes on, ``/diagnostics``
+(diagnostic_msgs/DiagnosticArray, status ``xarm_driver: arm``) says ERROR with the cause, and the
+policy node holds on it, until the next activation. Inactive without a fault the status is WARN
+("motion disabled"); active, OK. SIGINT/SIGTERM: streaming stops, then ``set_mode(0)``,
+``set_state(4)``, disconnect.
 
 The mechanics live in :mod:`causeway_ros.xarm_driver_core` (no ROS); this node is the shell:
 parameters, topics and the two timing threads (servo + joint states; gripper). Parameter defaults
@@ -41,7 +51,8 @@ import rclpy
 import yaml
 from rclpy.exceptions import ParameterException
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -57,6 +68,9 @@ from causeway_ros.xarm_driver_core import (
 )
 
 NODE_NAME = "xarm_driver"
+DIAGNOSTIC_NAME = "xarm_driver: arm"  # the DiagnosticStatus.name policy_node holds on
+DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ARM_TOPIC = "/xarm6_traj_controller/joint_trajectory"
 GRIPPER_TOPIC = "/xarm_gripper_traj_controller/joint_trajectory"
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -139,11 +153,13 @@ def start_time_on(msg: JointTrajectory, ros_now_s: float, local_now: float) -> f
     return None if stamp == 0.0 else local_now + (stamp - ros_now_s)
 
 
-class XArmDriverNode(Node):
-    """The ROS shell around :class:`XArmDriverCore` (threads: servo + joint states, gripper)."""
+class XArmDriverNode(LifecycleNode):
+    """The ROS shell around :class:`XArmDriverCore`: a lifecycle node (threads: servo + joint states,
+    gripper) whose activation is the operator's enable."""
 
     def __init__(self, api_factory=None) -> None:
         super().__init__(NODE_NAME)
+        self.lifecycle_state = "unconfigured"
         defaults = yaml_defaults()
         for name, text in PARAMETER_DESCRIPTIONS.items():
             self.declare_parameter(name, defaults[name], descriptor(name, defaults[name], text))
@@ -164,7 +180,9 @@ class XArmDriverNode(Node):
         self.core = XArmDriverCore(
             self.config, JointLimits.from_config_files(), api_factory=api_factory, log=self._log
         )
+        # Plain (not lifecycle) publishers: the measured joints and the diagnostics go on in every state.
         self.joint_pub = self.create_publisher(JointState, "/joint_states", JOINT_STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(JointTrajectory, ARM_TOPIC, self._on_arm, COMMAND_QOS)
         self.create_subscription(JointTrajectory, GRIPPER_TOPIC, self._on_gripper, COMMAND_QOS)
         self._stop = threading.Event()
@@ -172,6 +190,9 @@ class XArmDriverNode(Node):
         self.servo_ticks = 0
         self.servo_overruns = 0
         self._t_started: float | None = None
+        self._last_diag: tuple | None = None
+        self.create_timer(0.05, self._watch)  # a fault while active → deactivate, diagnostics on change
+        self.create_timer(1.0, lambda: self._publish_diagnostics(force=True))
 
     def _log(self, level: str, msg: str) -> None:
         # One call site per severity: rclpy refuses a call site whose severity changes.
@@ -184,10 +205,19 @@ class XArmDriverNode(Node):
             logger.error(msg)
 
     # ------------------------------------------------------------------ lifecycle
+    # configure (at start, by main): connect, read, publish the measured joints — nothing moves;
+    # activate (the operator: `causeway arm enable`): clean_error, motion_enable, servo mode;
+    # a fault while active: set_state(4) at once (the core), then this node deactivates itself and
+    # stays inactive — publishing /joint_states and the fault on /diagnostics — until activated.
 
-    def start(self) -> None:
-        self.core.start()
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.core.connect()
+        except SdkFault as exc:
+            self.get_logger().error(f"xarm_driver: {exc}")
+            return TransitionCallbackReturn.FAILURE
         self._t_started = time.monotonic()
+        self._stop.clear()
         self._threads = [
             threading.Thread(target=self._servo_loop, name="xarm-servo", daemon=True),
             threading.Thread(target=self._gripper_loop, name="xarm-gripper", daemon=True),
@@ -195,21 +225,96 @@ class XArmDriverNode(Node):
         for t in self._threads:
             t.start()
         self._publish_joint_state()
+        self.lifecycle_state = "inactive"
+        self._publish_diagnostics(force=True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.core.enable()
+        except SdkFault:
+            self._publish_diagnostics(force=True)
+            return TransitionCallbackReturn.FAILURE
+        self.lifecycle_state = "active"
+        m = self.core.arm.motion
         self.get_logger().info(
-            f"streaming at {self.config.servo_rate_hz:g} Hz (≤ {self.core.arm.motion.velocity_rad_s:g} rad/s, "
-            f"{self.core.arm.motion.acceleration_rad_s2:g} rad/s^2, {self.core.arm.motion.jerk_rad_s3:g} rad/s^3; "
+            f"streaming at {self.config.servo_rate_hz:g} Hz (≤ {m.velocity_rad_s:g} rad/s, "
+            f"{m.acceleration_rad_s2:g} rad/s^2, {m.jerk_rad_s3:g} rad/s^3; "
             f"tracking error ≤ {self.config.max_tracking_error_rad:g} rad), "
             f"/joint_states at {self.config.joint_state_rate_hz:g} Hz, gripper at {self.config.gripper_rate_hz:g} Hz, "
             f"stale after {self.config.stale_command_s * 1000:.0f} ms"
         )
+        self._publish_diagnostics(force=True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.core.fault is None:
+            self.core.disable("deactivated")
+        self.lifecycle_state = "inactive"
+        self._publish_diagnostics(force=True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.close()
+        self.lifecycle_state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.close()
+        self.lifecycle_state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _watch(self) -> None:
+        if self.lifecycle_state == "active" and self.core.fault is not None:
+            self.get_logger().error(f"fault ({self.core.fault.cause}): motion stays off until `causeway arm enable`")
+            self.trigger_deactivate()
+        self._publish_diagnostics()
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        core, fault = self.core, self.core.fault
+        st = DiagnosticStatus(name=DIAGNOSTIC_NAME, hardware_id=f"xArm 6 at {self.config.robot_ip}")
+        if fault is not None:
+            st.level = DiagnosticStatus.ERROR
+            st.message = (f"fault ({fault.cause}): {fault.detail}; motion off until `causeway arm enable` "
+                          "(after clearing the cause)")[:512]
+        elif self.lifecycle_state != "active":
+            st.level = DiagnosticStatus.WARN
+            st.message = f"motion disabled ({self.lifecycle_state}): `causeway arm enable` to enable it"
+        else:
+            st.level = DiagnosticStatus.OK
+            st.message = "enabled: servo mode, streaming trajectories"
+        api = core.api
+        values = {
+            "lifecycle_state": self.lifecycle_state,
+            "fault_cause": fault.cause if fault else "",
+            "fault_detail": fault.detail if fault else "",
+            "controller_error_code": str(getattr(api, "error_code", "")) if api is not None else "",
+            "controller_warn_code": str(getattr(api, "warn_code", "")) if api is not None else "",
+            "servo_commands": str(core.servo_commands),
+            "largest_tracking_error_rad": f"{core.tracking.largest_rad:.4f}",
+        }
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return st
+
+    def _publish_diagnostics(self, force: bool = False) -> None:
+        st = self.diagnostic_status()
+        key = (bytes(st.level) if isinstance(st.level, (bytes, bytearray)) else st.level, st.message)
+        if not force and key == self._last_diag:
+            return
+        self._last_diag = key
+        msg = DiagnosticArray(status=[st])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
 
     def close(self) -> None:
         """Stop the threads, then release the arm (mode 0, state 4, disconnect)."""
         self._stop.set()
         for t in self._threads:
             t.join(timeout=2.0)
+        self._threads = []
         if self._t_started is not None:
             elapsed = time.monotonic() - self._t_started
+            self._t_started = None
             self.get_logger().info(
                 f"ran {elapsed:.1f} s: {self.servo_ticks} servo ticks, {self.core.servo_commands} servo targets, "
                 f"{self.core.limited_steps} limited, {self.core.braking_steps} braking, {self.servo_overruns} overruns, "
@@ -303,9 +408,11 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         node = XArmDriverNode()
-        node.start()
-        while rclpy.ok() and stop["signal"] is None:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        if node.trigger_configure() != TransitionCallbackReturn.SUCCESS:  # connect; motion stays disabled
+            code = 1
+        else:
+            while rclpy.ok() and stop["signal"] is None:
+                rclpy.spin_once(node, timeout_sec=0.05)
     except (SdkFault, ValueError, FileNotFoundError) as exc:
         (node.get_logger().error if node else print)(f"xarm_driver: {exc}")
         code = 1

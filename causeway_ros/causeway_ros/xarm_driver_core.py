@@ -22,8 +22,9 @@ Pieces, each usable and testable alone:
 * gripper mapping (xArm Gripper, SDK ``set_gripper_position`` pulses): drive_joint 0 rad (open)
   ↔ 850 pulses, 0.85 rad (closed) ↔ 0 pulses, linear: ``pulse = 850 − 1000·drive_joint`` — the
   same conversion xarm_ros2's xarm_driver uses (``|max_pos − 1000·position|`` with max_pos 850).
-* :class:`XArmDriverCore` — the SDK session: start-up sequence (clean error/warn, motion_enable,
-  set_mode(1), set_state(0)), checked calls (a non-zero return code or an exception is a fault →
+* :class:`XArmDriverCore` — the SDK session: start-up (connect and read, nothing that moves or
+  clears errors), the operator's enable (clean error/warn, motion_enable, set_mode(1),
+  set_state(0)), latched faults, checked calls (a non-zero return code or an exception is a fault →
   ``set_state(4)``), controller errors reported by the SDK's error/warn callback, the **measured**
   joint read-back (``get_joint_states(is_radian=True, num=2)``: encoder positions and velocities;
   never ``get_servo_angle()`` without ``is_real``, which returns the controller's *targets*), the
@@ -349,11 +350,15 @@ class XArmDriverCore:
     call :meth:`on_arm_trajectory` / :meth:`on_gripper_trajectory`. One lock guards the state;
     the SDK serialises its own socket.
 
-    Fault rule: a non-zero return code from any SDK call, an exception from the SDK, a non-zero
-    controller ``error_code`` from the SDK's error/warn callback, or a tracking error (the last
-    servo target and the measured joints apart by more than ``max_tracking_error_rad``) stops the
-    arm with ``set_state(4)`` once and stops all streaming for good (restart the driver after
-    clearing the cause). Controller warnings alone are logged, not stopped on.
+    Start-up (:meth:`connect`) moves nothing and clears nothing; motion needs :meth:`enable`, the
+    operator's step (``causeway arm enable``), which is where clean_error / motion_enable run.
+
+    Fault rule (latched): a non-zero return code from any SDK call, an exception from the SDK, a
+    non-zero controller ``error_code`` (the SDK's error/warn callback, or already at start-up), or
+    a tracking error (the last servo target and the measured joints apart by more than
+    ``max_tracking_error_rad``) stops the arm with ``set_state(4)`` once and stops all commanding
+    until the next :meth:`enable`; the measured joints are still read. Controller warnings alone
+    are logged, not stopped on.
     """
 
     def __init__(self, config: XArmDriverConfig, limits: JointLimits, api_factory: Callable[..., Any] | None = None,
@@ -379,6 +384,7 @@ class XArmDriverCore:
         self.limited_steps = 0
         self.braking_steps = 0
         self.tracking = TrackingMonitor(config.max_tracking_error_rad)
+        self.enabled = False  # motion enabled by an operator (enable()); a fault or disable() clears it
         self._last_target: np.ndarray | None = None  # the last servo target the arm accepted
         self._closed = False
 
@@ -406,8 +412,10 @@ class XArmDriverCore:
             raise SdkFault(f"{name} returned code {code}{suffix}")
         return ret
 
-    def start(self) -> None:
-        """Connect and enter servo mode: clean_error, clean_warn, motion_enable(True), set_mode(1), set_state(0)."""
+    def connect(self) -> None:
+        """Connect and read the arm — nothing that moves it or clears its errors: the driver's
+        start-up (lifecycle configure). An error the controller already reports is a fault here,
+        until an operator's :meth:`enable`."""
         cfg = self.config
         try:
             self.api = self._factory(cfg.robot_ip, is_radian=True)
@@ -421,33 +429,92 @@ class XArmDriverCore:
             raise SdkFault(f"controller firmware {'.'.join(map(str, version[:3]))} cannot report measured joints "
                            f"(get_joint_states needs >= {'.'.join(map(str, MIN_FIRMWARE))}); update the firmware")
         self.api.register_error_warn_changed_callback(self._on_error_warn)
-        self._call("clean_error")
-        self._call("clean_warn")
-        self._call("motion_enable", enable=True)
-        self._call("set_mode", 1)
-        self._call("set_state", 0)
-        deadline = self.clock() + cfg.startup_timeout_s
-        while True:
-            _, state = self._call("get_state")
-            if state in (1, 2):  # 1 moving, 2 ready; 3 paused, 4 stopped
-                break
-            if self.clock() > deadline:
-                _, (err, warn) = self._call("get_err_warn_code")
-                raise SdkFault(f"xArm did not become ready within {cfg.startup_timeout_s} s "
-                               f"(state {state}, error_code {err}, warn_code {warn})")
-            time.sleep(0.02)
         q0, v0 = self._read_arm()
-        self.arm = ArmServoStreamer(self.limits, cfg.servo_rate_hz, cfg.stale_command_s, q0)
-        self._last_target = q0.copy()  # streaming starts from where the arm is measured
         if cfg.enable_gripper:
-            self._call("set_gripper_mode", 0)
-            self._call("set_gripper_enable", True)
-            self._call("set_gripper_speed", int(round(cfg.gripper_speed_rpm)))
             _, pulse = self._call("get_gripper_position")
             self.gripper_pulse = float(pulse)
-            self.gripper.setpoint = np.array([pulse_to_drive_joint(self.gripper_pulse)])
         self.reading = JointReading(q0, self._drive_joint(), self.clock(), v0)
-        self._log("info", f"xArm at {cfg.robot_ip} in servo mode (mode 1, state 0); joints {np.round(q0, 4).tolist()}")
+        _, (err, warn) = self._call("get_err_warn_code")
+        if err:
+            with self._lock:
+                self.fault = FaultRecord("controller_error", f"controller error_code {err} (warn_code {warn}) "
+                                         "at start-up", self.clock())
+            self._log("error", f"the xArm reports error_code {err}: clear its cause, then enable")
+        self._log("info", f"connected to the xArm at {cfg.robot_ip}; joints {np.round(q0, 4).tolist()}; "
+                  "motion disabled until enabled (causeway arm enable)")
+
+    def enable(self) -> None:
+        """The operator step: clean_error, clean_warn, motion_enable(True), set_mode(1), set_state(0),
+        the gripper's mode/enable/speed; streaming restarts from the measured joints and the fault
+        is cleared. Raises SdkFault (the arm stays disabled, the fault stays or is the new one)."""
+        cfg = self.config
+        with self._lock:
+            self.enabled = False
+        try:
+            self._call("clean_error")
+            self._call("clean_warn")
+            self._call("motion_enable", enable=True)
+            self._call("set_mode", 1)
+            self._call("set_state", 0)
+            deadline = self.clock() + cfg.startup_timeout_s
+            while True:
+                _, state = self._call("get_state")
+                if state in (1, 2):  # 1 moving, 2 ready; 3 paused, 4 stopped
+                    break
+                if self.clock() > deadline:
+                    _, (err, warn) = self._call("get_err_warn_code")
+                    raise SdkFault(f"xArm did not become ready within {cfg.startup_timeout_s} s "
+                                   f"(state {state}, error_code {err}, warn_code {warn})")
+                time.sleep(0.02)
+            q0, v0 = self._read_arm()
+            if cfg.enable_gripper:
+                self._call("set_gripper_mode", 0)
+                self._call("set_gripper_enable", True)
+                self._call("set_gripper_speed", int(round(cfg.gripper_speed_rpm)))
+                _, pulse = self._call("get_gripper_position")
+                self.gripper_pulse = float(pulse)
+        except SdkFault as exc:
+            with self._lock:
+                self.fault = FaultRecord("enable_failed", str(exc), self.clock())
+            try:
+                self.api.set_state(4)
+            except Exception:  # noqa: BLE001 - it failed already; the arm is not enabled
+                pass
+            self._log("error", f"enable failed, motion stays disabled: {exc}")
+            raise
+        with self._lock:
+            with self._pending_lock:
+                self._pending_controller_error = None  # what clean_error cleared
+            self.arm = ArmServoStreamer(self.limits, cfg.servo_rate_hz, cfg.stale_command_s, q0)
+            self._last_target = q0.copy()  # streaming starts from where the arm is measured
+            self.gripper = GripperCommander(cfg.stale_command_s, cfg.gripper_deadband_pulse)
+            self.gripper.setpoint = np.array([self._drive_joint()])
+            self.reading = JointReading(q0, self._drive_joint(), self.clock(), v0)
+            self.tracking = TrackingMonitor(cfg.max_tracking_error_rad)
+            self._reported.clear()
+            self.fault = None
+            self.enabled = True
+        self._log("info", f"xArm enabled: servo mode (mode 1, state 0); joints {np.round(q0, 4).tolist()}")
+
+    def disable(self, reason: str) -> None:
+        """Stop commanding (an operator's deactivate): no more targets, ``set_state(4)``."""
+        with self._lock:
+            if not self.enabled:
+                return
+            self.enabled = False
+            if self.arm is not None:
+                self.arm.channel.hold(reason)
+            self.gripper.channel.hold(reason)
+        try:
+            self._call("set_state", 4)
+        except SdkFault as exc:
+            self._log("error", f"disable: {exc}")
+        self._log("info", f"motion disabled ({reason}): set_state(4)")
+
+    def start(self) -> None:
+        """:meth:`connect` then :meth:`enable` (what the node does on start + ``causeway arm enable``)."""
+        self.connect()
+        self.enable()
 
     # ------------------------------------------------------------------ faults
 
@@ -473,11 +540,12 @@ class XArmDriverCore:
             self._once(f"warn{warn}", "warn", f"controller warn_code {warn} (not stopping)")
 
     def stop_for_fault(self, cause: str, detail: str) -> None:
-        """Stop the arm (set_state(4)) once; no more targets are streamed."""
+        """Stop the arm (set_state(4)) once; no more targets are streamed until :meth:`enable`."""
         with self._lock:
             if self.fault is not None:
                 return
             self.fault = FaultRecord(cause, detail, self.clock())
+            self.enabled = False
             if self.arm is not None:
                 self.arm.channel.hold("fault")
             self.gripper.channel.hold("fault")
@@ -503,8 +571,8 @@ class XArmDriverCore:
         the motion in progress continues)."""
         now = self.clock() if now is None else now
         with self._lock:
-            if self.fault is not None or self.arm is None:
-                return "ignored: " + ("faulted" if self.fault else "not started")
+            if self.fault is not None or not self.enabled:
+                return "ignored: " + ("faulted" if self.fault else "motion not enabled")
             try:
                 self.arm.on_trajectory(joint_names, points, now, start_time)
             except TrajectoryRejected as exc:
@@ -518,8 +586,9 @@ class XArmDriverCore:
                               start_time: float | None = None) -> str:
         now = self.clock() if now is None else now
         with self._lock:
-            if self.fault is not None or not self.config.enable_gripper:
-                return "ignored: " + ("faulted" if self.fault else "gripper disabled")
+            if self.fault is not None or not self.enabled or not self.config.enable_gripper:
+                return "ignored: " + ("faulted" if self.fault else "gripper disabled" if self.enabled
+                                      else "motion not enabled")
             measured = pulse_to_drive_joint(self.gripper_pulse) if self.gripper_pulse is not None else None
             try:
                 self.gripper.on_trajectory(joint_names, points, now, measured, start_time)
@@ -536,7 +605,7 @@ class XArmDriverCore:
         now = self.clock() if now is None else now
         self._check_controller_report()
         with self._lock:
-            if self.fault is not None or self.arm is None:
+            if self.fault is not None or not self.enabled or self.arm is None:
                 return None
             reason_before = self.arm.channel.hold_reason
             try:
@@ -572,7 +641,7 @@ class XArmDriverCore:
             return None
         now = self.clock() if now is None else now
         self._check_controller_report()
-        if self.fault is not None:
+        if self.fault is not None or not self.enabled:
             self._read_gripper_quietly()
             return None
         got = self._guarded(lambda: self._call("get_gripper_position"))
@@ -641,7 +710,7 @@ class XArmDriverCore:
         self.reading = JointReading(q, drive, now, v, dv)
         with self._lock:
             target = self._last_target
-        if self.fault is None and target is not None:
+        if self.fault is None and self.enabled and target is not None:
             problem = self.tracking.check(target, q)
             if problem is not None:
                 self.stop_for_fault("tracking_error", problem)

@@ -3,6 +3,9 @@
     ros2 launch causeway_ros robot.launch.py policy:=/path/to/bundle [driver:=true] [record:=true] \
         [objects:=scene|none] [scene_file:=/path/to/scene.yaml]
 
+driver:=true starts the own xarm_driver (a lifecycle node) configured, with motion disabled: run
+`causeway arm enable` (its activation) to enable the arm, and again after any fault it latches.
+
 objects:=scene (default) starts scene_publisher, which publishes the calibrated scene file on
 /causeway/objects (default hardware_config/config/scene.yaml; `causeway scene teach OBJECT`
 updates it); objects:=none starts nothing for them (another node publishes /causeway/objects).

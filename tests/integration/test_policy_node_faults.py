@@ -195,3 +195,50 @@ def test_nan_chunks_hold_the_arm_and_the_node_lives(dev_bundle, ros_env, tmp_pat
         robot.close()
         code = stop(proc)
     assert code == 0, log.read_text()[-3000:]
+
+
+def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, ros_env, tmp_path):
+    """The own xArm driver reports a latched fault on /diagnostics: the policy node holds the arm
+    (cause driver_fault, counted) and decodes nothing until the driver's status is OK again (the
+    operator's `causeway arm enable`); another node's diagnostics change nothing."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log, initial_instruction="'put the bowl on the plate'")
+    robot = FakeRobot()
+    diag = robot.node.create_publisher(DiagnosticArray, "/diagnostics",
+                                       QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def report(name: str, level: bytes, message: str) -> None:
+        diag.publish(DiagnosticArray(status=[DiagnosticStatus(name=name, level=level, message=message)]))
+
+    try:
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 3 or proc.poll() is not None, 180), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        report("some_camera: driver", DiagnosticStatus.ERROR, "not ours")  # another node's status
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 30), "another node's diagnostics held the arm"
+
+        report("xarm_driver: arm", DiagnosticStatus.ERROR, "fault (tracking_error): joint1 tracking error 0.2 rad")
+        t_fault = time.monotonic()
+        robot.spin_for(1.5)
+        assert robot.holds(t_fault - 0.1), "no hold on a driver fault"
+        t_hold = min(tt for tt, _m in robot.holds(t_fault - 0.1))
+        assert not robot.moves(t_hold + 0.05), "the policy node commanded motion during a driver fault"
+        s = robot.last_status()
+        assert s.mode == "hold" and robot.rejections().get("driver_fault", 0) > 0, s
+
+        report("xarm_driver: arm", DiagnosticStatus.WARN, "motion disabled (inactive)")  # not yet enabled
+        t = time.monotonic()
+        robot.spin_for(1.0)
+        assert not robot.moves(t), "moved while the driver's motion was disabled"
+
+        report("xarm_driver: arm", DiagnosticStatus.OK, "enabled: servo mode")
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume after the driver was OK"
+        assert "driver reports: fault (tracking_error)" in log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]

@@ -2,9 +2,12 @@
 over real DDS, streaming to the recording XArmAPI double (causeway_ros.xarm_api_double).
 
 One driver run walks through the phases in order (each marks its start on the monotonic clock,
-which the double's call log shares): start-up, interpolated streaming, gripper, an empty trajectory
+which the double's call log shares): start-up (nothing moves or is cleared; /diagnostics says motion
+disabled), the operator's ``causeway arm enable``, interpolated streaming, gripper, an empty trajectory
 rejected (JTC: the motion continues) then a hold (one point at the measured joints), hold on stale
-commands, a trajectory beyond the joint limits, an injected controller error, and SIGINT. The
+commands, a trajectory beyond the joint limits, an injected controller error (latched: ERROR on
+/diagnostics, trajectories ignored, joint states go on, until ``causeway arm enable``), a stalled
+arm (tracking fault, latched the same way), and SIGINT. The
 checks read the double's JSON-lines call log and the /joint_states seen here: the joint states are
 the double's *measured* joints (a first-order lag behind the servo targets, with velocities), and
 the servo targets keep safety.yaml's velocity and acceleration limits (ruckig).
@@ -22,6 +25,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+CAUSEWAY = REPO / ".venv" / "bin" / "causeway"
 EXE = REPO / "ros2_ws" / "install" / "causeway_ros" / "lib" / "causeway_ros" / "xarm_driver"
 ARM = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
 SERVO_RATE_HZ = 100.0  # hardware_config/config/xarm_driver.yaml default, not overridden here
@@ -45,6 +49,12 @@ def _trajectory(names, points):
     return msg
 
 
+def _arm_cli(env, action, timeout=60):
+    """``causeway arm <action>`` in its own process, as an operator runs it."""
+    done = subprocess.run([str(CAUSEWAY), "arm", action], env=env, capture_output=True, text=True, timeout=timeout)
+    return done.returncode, done.stdout + done.stderr
+
+
 def _distance_to_polyline(x, vertices):
     best = np.inf
     for a, b in zip(vertices, vertices[1:]):
@@ -57,6 +67,7 @@ def _distance_to_polyline(x, vertices):
 @pytest.mark.ros
 def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from rcl_interfaces.srv import DescribeParameters, GetParameters
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -86,6 +97,10 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         # A default (reliable) subscription, as a user's node or a tool makes: it matches only a
         # reliable publisher, which the driver is (as joint_state_broadcaster).
         node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), m)), 10)
+        diags: list[tuple[float, int, str, dict]] = []  # (when, level, message, values)
+        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(
+            (time.monotonic(), st.level[0], st.message, {kv.key: kv.value for kv in st.values})
+            for st in m.status if st.name == "xarm_driver: arm"), 10)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
 
@@ -114,6 +129,21 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         executor.spin_until_future_complete(fut, timeout_sec=10)
         vals = fut.result().values
         assert (vals[0].double_value, vals[1].double_value, vals[2].string_value) == (STALE_MS, SERVO_RATE_HZ, "192.0.2.10")
+
+        # --- start-up moved nothing and cleared nothing: motion waits for the operator
+        spin(1.2)
+        assert diags and diags[-1][1] == 1 and "motion disabled" in diags[-1][2], diags[-1:]
+        before = [json.loads(line)["method"] for line in calls_path.read_text().splitlines()]
+        assert not {"clean_error", "clean_warn", "motion_enable", "set_mode", "set_servo_angle_j"} & set(before), before
+        q_pre = np.array(states[-1][1].position[:6])
+        arm_pub.publish(_trajectory(ARM, [(q_pre + 0.05, 0.5)]))  # ignored: not enabled
+        spin(0.7)
+        np.testing.assert_allclose(states[-1][1].position[:6], q_pre, atol=1e-9)
+        marks["enable"] = time.monotonic()
+        rc_enable, said = _arm_cli(env, "enable")
+        assert rc_enable == 0 and "enabled; OK" in said, said
+        spin(0.3)
+        assert diags[-1][1] == 0 and diags[-1][3]["lifecycle_state"] == "active", diags[-1]
 
         msg0 = states[-1][1]
         assert list(msg0.name) == [*ARM, "drive_joint"]
@@ -179,9 +209,42 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         marks["F_error"] = time.monotonic()
         control.write_text(json.dumps({"error_code": 31}))
         spin(0.6)
-        marks["F_end"] = time.monotonic()
         assert child.poll() is None, "driver died on an SDK error:\n" + log_path.read_text()
         assert any(t > marks["F_error"] + 0.3 for t, _ in states), "no /joint_states after the fault"
+        errors = [d for d in diags if d[0] > marks["F_error"] and d[1] == 2]
+        # named whichever way the driver saw it first: the SDK's error callback or the next servo call's code 1
+        assert errors and "controller error_code 31" in errors[0][2]
+        assert errors[0][3]["fault_cause"] in ("controller_error", "sdk_error")
+        assert diags[-1][1] == 2 and diags[-1][3]["lifecycle_state"] == "inactive", diags[-1]  # latched
+        q_f = np.array(states[-1][1].position[:6])
+        marks["F_ignored"] = time.monotonic()
+        arm_pub.publish(_trajectory(ARM, [(q_f + 0.05, 0.5)]))  # ignored while faulted
+        spin(1.0)
+        np.testing.assert_allclose(states[-1][1].position[:6], q_f, atol=1e-9)  # nothing moved on its own
+        rc_status, said = _arm_cli(env, "status")
+        assert rc_status == 0 and "inactive; ERROR: fault (" in said and "error_code 31" in said, said
+
+        # --- F2: the operator's enable clears the error; motion again
+        marks["F_enable"] = time.monotonic()
+        rc_enable, said = _arm_cli(env, "enable")
+        assert rc_enable == 0 and "enabled; OK" in said, said
+        spin(0.3)
+        q_f2 = np.array(states[-1][1].position[:6])
+        arm_pub.publish(_trajectory(ARM, [(q_f2 + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)]))
+        spin(1.0)
+        assert states[-1][1].position[0] - q_f2[0] == pytest.approx(0.05, abs=1e-3)
+
+        # --- H: a stalled arm is a tracking fault, latched the same way
+        q_h = np.array(states[-1][1].position[:6])
+        arm_pub.publish(_trajectory(ARM, [(q_h + np.r_[0.5, 0, 0, 0, 0, 0], 1.0)]))
+        spin(0.2)
+        marks["H_stall"] = time.monotonic()
+        control.write_text(json.dumps({"stall": True}))
+        spin(0.8)
+        tracking = [d for d in diags if d[0] > marks["H_stall"] and d[1] == 2]
+        assert tracking and tracking[0][3]["fault_cause"] == "tracking_error" and "tracking error" in tracking[0][2]
+        assert any(t > marks["H_stall"] + 0.5 for t, _ in states), "no /joint_states after the tracking fault"
+        marks["F_end"] = time.monotonic()
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
@@ -203,7 +266,11 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     def targets(t0, t1):
         return [(c["mono"], np.array(c["args"][0])) for c in ok_servo if t0 <= c["mono"] < t1]
 
-    # start-up: clean errors/warnings, enable, servo mode 1, state 0 — all before the first target
+    # start-up: nothing but reads before the operator's enable; the enable: clean errors/warnings,
+    # motion_enable, servo mode 1, state 0 — all before the first target
+    pre = [c["method"] for c in calls if c["mono"] < marks["enable"]]
+    assert not {"clean_error", "clean_warn", "motion_enable", "set_mode", "set_state", "set_servo_angle_j"} & set(pre)
+    assert "get_joint_states" in pre
     first_servo = methods.index("set_servo_angle_j")
     startup = [(c["method"], c["args"], c["kwargs"]) for c in calls[:first_servo]]
     order = [("clean_error", [], {}), ("clean_warn", [], {}), ("motion_enable", [], {"enable": True}),
@@ -269,8 +336,14 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
     # F: set_state(4) after the error, no accepted target after it
     stop = [c for c in calls if c["method"] == "set_state" and c["args"] == [4] and marks["F_error"] <= c["mono"]]
     assert stop, out
-    assert targets(stop[0]["mono"], float("inf")) == []
+    assert targets(stop[0]["mono"], marks["F_enable"]) == []  # latched: nothing until the operator's enable
     assert targets(marks["F"], marks["F_error"])  # it was streaming when the error came
+    cleans = [c["mono"] for c in calls if c["method"] == "clean_error"]
+    assert len(cleans) == 2 and marks["enable"] < cleans[0] < marks["A"] and cleans[1] > marks["F_enable"]
+    # H: set_state(4) on the tracking fault, no target after it
+    stop_h = [c for c in calls if c["method"] == "set_state" and c["args"] == [4] and c["mono"] >= marks["H_stall"]]
+    assert stop_h and targets(stop_h[0]["mono"], float("inf")) == []
+    assert "tracking error" in out
     # named whichever way the driver saw it first: the SDK's error callback or the next servo call's code 1
     assert "controller error_code 31" in out, out
 
@@ -314,7 +387,7 @@ def test_xarm_driver_sigterm_releases_the_arm(ros_env, tmp_path):
     calls_path, log_path = tmp_path / "calls.jsonl", tmp_path / "xarm_driver.log"
     child = _start_driver(dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls_path)), log_path)
     try:
-        assert _wait_for_line(log_path, "streaming at 100 Hz", child), log_path.read_text()
+        assert _wait_for_line(log_path, "motion disabled until enabled", child), log_path.read_text()
         child.send_signal(signal.SIGTERM)
         rc = child.wait(timeout=15)
     finally:
@@ -328,19 +401,24 @@ def test_xarm_driver_sigterm_releases_the_arm(ros_env, tmp_path):
 
 
 @pytest.mark.ros
-def test_xarm_driver_refused_enable_exits_nonzero_and_still_releases(ros_env, tmp_path):
+def test_xarm_driver_refused_enable_keeps_motion_disabled_and_still_releases(ros_env, tmp_path):
     calls_path, log_path, control = tmp_path / "calls.jsonl", tmp_path / "xarm_driver.log", tmp_path / "control.json"
     control.write_text(json.dumps({"return_codes": {"motion_enable": 11}}))
     env = dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls_path), CAUSEWAY_XARM_DOUBLE_CONTROL=str(control))
     child = _start_driver(env, log_path)
     try:
-        rc = child.wait(timeout=30)
+        assert _wait_for_line(log_path, "motion disabled until enabled", child), log_path.read_text()
+        rc_enable, said = _arm_cli(env, "enable")
+        assert rc_enable == 1 and "enable FAILED" in said and "motion_enable returned code 11" in said, said
+        assert child.poll() is None, log_path.read_text()  # the driver stays up, disabled
+        child.send_signal(signal.SIGTERM)
+        rc = child.wait(timeout=15)
     finally:
         if child.poll() is None:
             child.kill()
     out = log_path.read_text()
-    assert rc == 1 and "motion_enable returned code 11" in out, out
-    methods = [c["method"] for c in map(json.loads, calls_path.read_text().splitlines())]
+    assert rc == 0 and "enable failed, motion stays disabled" in out, out
     calls = [(c["method"], c["args"]) for c in map(json.loads, calls_path.read_text().splitlines())]
+    methods = [m for m, _ in calls]
     assert "set_servo_angle_j" not in methods and ("set_mode", [1]) not in calls
     assert calls[-4:][0] == ("set_mode", [0]) and calls[-4:][1] == ("set_state", [4]) and methods[-1] == "disconnect"

@@ -466,6 +466,87 @@ def test_controller_warning_alone_does_not_stop(tmp_path, monkeypatch):
     assert any(lv == "warn" and "warn_code 10" in msg for lv, msg in logs)
 
 
+MOTION_CALLS = ("clean_error", "clean_warn", "motion_enable", "set_mode", "set_state", "set_servo_angle_j",
+                "set_gripper_enable", "set_gripper_position")
+
+
+def test_connect_moves_nothing_and_clears_nothing(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, _, _ = _core(tmp_path, monkeypatch, clock)
+    core.connect()
+    assert not [m for m in _methods(core) if m in MOTION_CALLS]
+    assert core.on_arm_trajectory(ARM_JOINTS, [(HOME + 0.1, 0.5)]) == "ignored: motion not enabled"
+    assert core.on_gripper_trajectory(["drive_joint"], [([0.85], 0.5)]) == "ignored: motion not enabled"
+    _run(core, clock, 0.3)
+    assert core.gripper_tick() is None
+    assert not [m for m in _methods(core) if m in MOTION_CALLS]
+    np.testing.assert_allclose(core.reading.arm, HOME, atol=1e-9)  # measured joints are read all the same
+    assert core.fault is None and not core.enabled
+
+
+def test_an_error_present_at_start_is_a_fault_until_enabled(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, control_file, _ = _core(tmp_path, monkeypatch, clock)
+    _inject(control_file, {"error_code": 22})  # the controller is in error before the driver starts
+    core.connect()
+    assert core.fault is not None and core.fault.cause == "controller_error" and "error_code 22" in core.fault.detail
+    assert "clean_error" not in _methods(core)  # a restart does not clear it on its own
+    core.enable()  # the operator's step clears it
+    m = _methods(core)
+    assert m.index("clean_error") < m.index("motion_enable") < m.index("set_mode")
+    assert core.fault is None and core.enabled
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)])
+    _run(core, clock, 0.2)
+    assert core.servo_commands > 0
+
+
+def test_a_fault_latches_until_enable_and_streaming_restarts_from_the_measured_joints(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, control_file, _ = _core(tmp_path, monkeypatch, clock, stale_command_s=5.0)
+    core.start()
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + np.r_[0.5, 0, 0, 0, 0, 0], 1.0)])
+    _run(core, clock, 0.3)
+    _inject(control_file, {"error_code": 31})
+    _run(core, clock, 0.1)
+    assert core.fault is not None and not core.enabled
+    n_servo = _methods(core).count("set_servo_angle_j")
+    assert core.on_arm_trajectory(ARM_JOINTS, [(HOME, 1.0)]) == "ignored: faulted"
+    _run(core, clock, 1.0)  # nothing commands the arm on its own, and it is still read
+    assert _methods(core).count("set_servo_angle_j") == n_servo and core.reading.t == pytest.approx(clock.t)
+    assert _methods(core).count("clean_error") == 1  # only the operator's enable cleans
+    core.enable()
+    assert core.fault is None and core.enabled and _methods(core).count("clean_error") == 2
+    measured = core.reading.arm.copy()
+    np.testing.assert_allclose(core.arm.setpoint, measured)  # from where the arm is, not the old target
+    core.on_arm_trajectory(ARM_JOINTS, [(measured + np.r_[0.02, 0, 0, 0, 0, 0], 0.5)])
+    _run(core, clock, 0.1)
+    assert _methods(core).count("set_servo_angle_j") > n_servo
+
+
+def test_a_refused_enable_keeps_motion_disabled(tmp_path, monkeypatch):
+    core, control_file, logs = _core(tmp_path, monkeypatch)
+    core.connect()
+    _inject(control_file, {"return_codes": {"motion_enable": 11}})
+    with pytest.raises(SdkFault, match="motion_enable returned code 11"):
+        core.enable()
+    assert not core.enabled and core.fault.cause == "enable_failed"
+    assert core.on_arm_trajectory(ARM_JOINTS, [(HOME, 1.0)]).startswith("ignored")
+    assert any(lv == "error" and "enable failed" in m for lv, m in logs)
+
+
+def test_disable_stops_commanding(tmp_path, monkeypatch):
+    clock = FakeClock()
+    core, _, _ = _core(tmp_path, monkeypatch, clock, stale_command_s=5.0)
+    core.start()
+    core.on_arm_trajectory(ARM_JOINTS, [(HOME + np.r_[0.5, 0, 0, 0, 0, 0], 1.0)])
+    _run(core, clock, 0.2)
+    core.disable("deactivated")
+    assert core.api.calls[-1]["method"] == "set_state" and core.api.calls[-1]["args"] == [4]
+    n = _methods(core).count("set_servo_angle_j")
+    _run(core, clock, 0.2)
+    assert _methods(core).count("set_servo_angle_j") == n and core.fault is None
+
+
 def test_start_fails_clearly_on_a_refused_enable(tmp_path, monkeypatch):
     core, control_file, _ = _core(tmp_path, monkeypatch)
     _inject(control_file, {"return_codes": {"motion_enable": 11}})
