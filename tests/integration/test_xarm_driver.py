@@ -422,3 +422,91 @@ def test_xarm_driver_refused_enable_keeps_motion_disabled_and_still_releases(ros
     methods = [m for m, _ in calls]
     assert "set_servo_angle_j" not in methods and ("set_mode", [1]) not in calls
     assert calls[-4:][0] == ("set_mode", [0]) and calls[-4:][1] == ("set_state", [4]) and methods[-1] == "disconnect"
+
+
+@pytest.mark.ros
+def test_xarm_driver_restarted_after_a_fault_moves_nothing_until_enabled(ros_env, tmp_path):
+    """The link drops mid-stream (set_servo_angle_j raises): a fault, set_state(4). The driver is
+    restarted while the controller still reports its error: it comes up faulted (ERROR on
+    /diagnostics), cleans nothing, enables nothing and ignores trajectories; only the operator's
+    enable brings motion back."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    control = tmp_path / "control.json"
+    control.write_text("{}")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("test_xarm_driver_restart", context=context)
+    arm_pub = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory",
+                                    QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    states: list = []
+    diags: list = []
+    node.create_subscription(JointState, "/joint_states", lambda m: states.append(np.array(m.position[:6])), 10)
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(
+        (st.level[0], st.message) for st in m.status if st.name == "xarm_driver: arm"), 10)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def spin(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+
+    def run(tag):
+        calls, log = tmp_path / f"calls_{tag}.jsonl", tmp_path / f"driver_{tag}.log"
+        env = dict(ros_env, CAUSEWAY_XARM_DOUBLE_LOG=str(calls), CAUSEWAY_XARM_DOUBLE_CONTROL=str(control))
+        child = _start_driver(env, log, "-p", "stale_command_ms:=3000.0")
+        deadline = time.monotonic() + 40
+        states.clear()
+        while time.monotonic() < deadline and not (states and arm_pub.get_subscription_count()):
+            assert child.poll() is None, log.read_text()
+            spin(0.1)
+        assert states, log.read_text()
+        return child, env, calls, log
+
+    children = []
+    try:
+        child, env, calls1, log1 = run("first")
+        children.append(child)
+        assert _arm_cli(env, "enable")[0] == 0
+        q = states[-1]
+        arm_pub.publish(_trajectory(ARM, [(q + np.r_[0.3, 0, 0, 0, 0, 0], 2.0)]))
+        spin(0.5)
+        control.write_text(json.dumps({"raise_on": "set_servo_angle_j", "error_code": 3}))  # link down + error
+        spin(0.5)
+        assert diags and diags[-1][0] == 2, diags[-1:]
+        child.send_signal(signal.SIGTERM)
+        assert child.wait(timeout=15) == 0, log1.read_text()
+
+        control.write_text(json.dumps({"error_code": 3}))  # the link is back; the controller still in error
+        diags.clear()
+        child, env, calls2, log2 = run("restart")
+        children.append(child)
+        spin(1.2)
+        assert diags and diags[-1][0] == 2 and "error_code 3" in diags[-1][1], diags[-1:]
+        q = states[-1]
+        arm_pub.publish(_trajectory(ARM, [(q + np.r_[0.1, 0, 0, 0, 0, 0], 0.5)]))
+        spin(1.0)
+        np.testing.assert_allclose(states[-1], q, atol=1e-9)  # nothing moved on its own
+        methods = [json.loads(line)["method"] for line in calls2.read_text().splitlines()]
+        assert not {"clean_error", "clean_warn", "motion_enable", "set_mode", "set_servo_angle_j"} & set(methods)
+        rc, said = _arm_cli(env, "enable")
+        assert rc == 0 and "enabled; OK" in said, said
+        q = states[-1]
+        arm_pub.publish(_trajectory(ARM, [(q + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)]))
+        spin(1.0)
+        assert states[-1][0] - q[0] == pytest.approx(0.05, abs=1e-3)  # motion only after the operator's step
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        for c in children:
+            if c.poll() is None:
+                c.send_signal(signal.SIGTERM)
+                try:
+                    c.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    c.kill()
