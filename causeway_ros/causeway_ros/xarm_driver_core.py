@@ -1,27 +1,17 @@
-"""The xarm_driver's mechanics without ROS: JointTrajectoryController semantics, servo streaming, the
-gripper mapping and the stop rules (DESIGN.md §4: the driver consumes the same JointTrajectory
+"""The xarm_driver's mechanics without ROS: the SDK session, its configuration and limits, and the
+stop rules (DESIGN.md §4: the driver consumes the same JointTrajectory
 topics as xarm_ros2's ros2_control controllers, for robots without xarm_ros2).
 
 Pieces, each usable and testable alone:
 
-* :class:`TrajectoryChannel` — one controller's JointTrajectoryController (JTC) semantics: JTC's
-  acceptance rules (:mod:`causeway_core.jtc`: all the controller's joints, at least one point —
-  an empty trajectory is rejected as Jazzy's JTC does —, strictly increasing times, ...) plus the
-  joint limits, and a rejected message changes nothing (the motion in progress continues); a
-  trajectory's ``time_from_start`` counts from its ``header.stamp``, or from its receipt when the
-  stamp is 0; positions are interpolated linearly between points (JTC with positions only),
-  starting from the channel's current setpoint; a newer trajectory replaces the old one; holding is
-  a one-point trajectory at the measured joints; a motion still in progress (its last point not yet reached, by time or — under the step
-  limit — by the arm) with no new trajectory for ``stale_command_s`` is abandoned (hold): the
-  producer died or stalled. So ``stale_command_s`` must exceed the producer's period (policy_node:
-  0.1 s) and bounds how long one unrefreshed trajectory may run.
+* :class:`TrajectoryChannel` (:mod:`causeway_ros.xarm_trajectory`) — one controller's
+  JointTrajectoryController semantics (acceptance rules, timing, interpolation, stale commands).
 * :class:`ArmServoStreamer` (:mod:`causeway_ros.xarm_motion`) — per servo tick, the JTC setpoint
   through a jerk-limited filter (ruckig: safety.yaml's velocity, acceleration and jerk limits),
   inside the joint limits minus the safety margin; a hold while moving brakes to rest under the
   same limits, then nothing is streamed: the arm stays at its last servo target.
-* gripper mapping (xArm Gripper, SDK ``set_gripper_position`` pulses): drive_joint 0 rad (open)
-  ↔ 850 pulses, 0.85 rad (closed) ↔ 0 pulses, linear: ``pulse = 850 − 1000·drive_joint`` — the
-  same conversion xarm_ros2's xarm_driver uses (``|max_pos − 1000·position|`` with max_pos 850).
+* gripper mapping and :class:`GripperCommander` (:mod:`causeway_ros.xarm_gripper`) — drive_joint
+  0 rad (open) ↔ 850 pulses, 0.85 rad (closed) ↔ 0 pulses; targets sent only on change.
 * :class:`XArmDriverCore` — the SDK session: start-up (connect and read, nothing that moves or
   clears errors), the operator's enable (clean error/warn, motion_enable, set_mode(1),
   set_state(0)), latched faults, checked calls (a non-zero return code or an exception is a fault →
@@ -41,40 +31,24 @@ import importlib
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import yaml
 
-from causeway_core.jtc import TrajectoryRejected, validate
+from causeway_core.jtc import TrajectoryRejected  # noqa: F401 - callers catch it from here
+from causeway_ros.xarm_gripper import (  # noqa: F401 - re-exported: the driver's names in one place
+    DRIVE_JOINT_CLOSED_RAD,
+    DRIVE_JOINT_OPEN_RAD,
+    GRIPPER_JOINT,
+    GripperCommander,
+    drive_joint_to_pulse,
+    pulse_to_drive_joint,
+)
 from causeway_ros.xarm_motion import ArmServoStreamer, MotionError, ServoCommand, TrackingMonitor  # noqa: F401
-
-ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4", "joint5", "joint6")
-GRIPPER_JOINT = "drive_joint"
-DRIVE_JOINT_OPEN_RAD = 0.0
-DRIVE_JOINT_CLOSED_RAD = 0.85
-GRIPPER_OPEN_PULSE = 850.0  # xArm Gripper: 850 = fully open
-GRIPPER_CLOSED_PULSE = 0.0  # ... 0 = closed (the SDK accepts down to -10)
-PULSES_PER_RAD = (GRIPPER_OPEN_PULSE - GRIPPER_CLOSED_PULSE) / (DRIVE_JOINT_CLOSED_RAD - DRIVE_JOINT_OPEN_RAD)  # 1000
-
-
-def drive_joint_to_pulse(drive_joint_rad: float) -> float:
-    """SDK gripper target (pulses) for a drive_joint angle (rad): 0 rad → 850 (open), 0.85 rad → 0 (closed)."""
-    if not math.isfinite(drive_joint_rad):
-        raise ValueError(f"drive_joint must be finite, got {drive_joint_rad}")
-    clipped = min(max(float(drive_joint_rad), DRIVE_JOINT_OPEN_RAD), DRIVE_JOINT_CLOSED_RAD)
-    return round(GRIPPER_OPEN_PULSE - PULSES_PER_RAD * (clipped - DRIVE_JOINT_OPEN_RAD), 3)
-
-
-def pulse_to_drive_joint(pulse: float) -> float:
-    """drive_joint (rad, clipped to [0, 0.85]) from the SDK's gripper position (pulses)."""
-    if not math.isfinite(pulse):
-        raise ValueError(f"gripper pulse must be finite, got {pulse}")
-    rad = DRIVE_JOINT_OPEN_RAD + (GRIPPER_OPEN_PULSE - float(pulse)) / PULSES_PER_RAD
-    return min(max(rad, DRIVE_JOINT_OPEN_RAD), DRIVE_JOINT_CLOSED_RAD)
-
+from causeway_ros.xarm_trajectory import ARM_JOINTS, TrajectoryChannel  # noqa: F401
 
 # ---------------------------------------------------------------------------------------- config
 
@@ -146,157 +120,6 @@ class JointLimits:
         upper = np.array([float(joints[n]["upper"]) for n in ARM_JOINTS]) - margin
         return cls(lower, upper, float(safety.max_joint_velocity_rad_s), float(safety.max_joint_acceleration_rad_s2),
                    float(safety.max_joint_jerk_rad_s3))
-
-
-# ---------------------------------------------------------------------------------------- JTC
-
-
-@dataclass
-class _ActiveTrajectory:
-    knot_times: np.ndarray  # (K,) absolute [s], strictly increasing: [the receipt,] when each point is due
-    knot_positions: np.ndarray  # (K, n): [the setpoint at receipt,] the points
-
-    @property
-    def t_end(self) -> float:
-        return float(self.knot_times[-1])
-
-    def sample(self, now: float) -> np.ndarray:
-        times, pos = self.knot_times, self.knot_positions
-        if now >= times[-1]:
-            return pos[-1].copy()
-        i = int(np.searchsorted(times, now, side="right"))  # the next knot due
-        if i == 0:
-            return pos[0].copy()
-        w = (now - times[i - 1]) / (times[i] - times[i - 1])
-        return (1.0 - w) * pos[i - 1] + w * pos[i]
-
-
-class TrajectoryChannel:
-    """JointTrajectoryController semantics for one set of joints (positions only, linear interpolation).
-
-    ``accept`` takes a trajectory (joint names in any order, points as (positions, time_from_start)
-    or (positions, time_from_start, velocities)) received at ``now``, checked by JTC's rules
-    (:mod:`causeway_core.jtc`) and the joint limits. Point k is due at ``start_time +
-    time_from_start[k]`` (``start_time``: the message's non-zero header.stamp on this clock; None =
-    the receipt); the motion runs from ``start`` (the current setpoint) at receipt. A rejected
-    message raises TrajectoryRejected and changes nothing: the motion in progress continues (JTC).
-    ``sample(now)`` is the setpoint at ``now``, or ``None`` while holding. ``hold_reason`` says why it
-    holds ("stale_commands", "idle" before the first trajectory and after the last point, "fault", ...).
-    """
-
-    def __init__(self, joint_names: Sequence[str], lower=None, upper=None, stale_command_s: float = 0.5):
-        self.joint_names = tuple(joint_names)
-        n = len(self.joint_names)
-        self.lower = np.full(n, -np.inf) if lower is None else np.asarray(lower, dtype=float)
-        self.upper = np.full(n, np.inf) if upper is None else np.asarray(upper, dtype=float)
-        if self.lower.shape != (n,) or self.upper.shape != (n,):
-            raise ValueError(f"limits must have {n} entries")
-        if not (stale_command_s > 0):
-            raise ValueError(f"stale_command_s must be > 0, got {stale_command_s}")
-        self.stale_command_s = float(stale_command_s)
-        self._active: _ActiveTrajectory | None = None
-        self.hold_reason: str | None = "idle"
-        self.last_receipt: float | None = None  # of the last accepted trajectory
-
-    @property
-    def active(self) -> bool:
-        return self._active is not None
-
-    def hold(self, reason: str) -> None:
-        self._active = None
-        self.hold_reason = reason
-
-    def accept(self, joint_names: Sequence[str], points: Sequence[tuple], now: float, start: Sequence[float],
-               start_time: float | None = None) -> None:
-        """Replace the current trajectory. Raises TrajectoryRejected (the current one continues)."""
-        start = np.asarray(start, dtype=float).reshape(-1)
-        if start.shape != (len(self.joint_names),) or not np.all(np.isfinite(start)):
-            raise ValueError(f"start setpoint must be {len(self.joint_names)} finite values")
-        traj = validate(self.joint_names, joint_names, [float(p[1]) for p in points], [list(p[0]) for p in points],
-                        now=now, start_time=start_time,
-                        velocities=[list(p[2]) if len(p) > 2 else [] for p in points])
-        for k, ordered in enumerate(traj.positions):
-            bad = np.flatnonzero((ordered < self.lower) | (ordered > self.upper))
-            if bad.size:
-                j = int(bad[0])
-                raise TrajectoryRejected(
-                    f"point {k}: {self.joint_names[j]} = {ordered[j]:.4f} rad outside "
-                    f"[{self.lower[j]:.4f}, {self.upper[j]:.4f}] (limits minus margin)"
-                )
-        due = (now if start_time is None else start_time) + traj.times
-        self.last_receipt = now
-        if due[0] > now:  # from the setpoint at receipt to the first point, then point to point
-            self._active = _ActiveTrajectory(np.concatenate([[now], due]), np.vstack([start, traj.positions]))
-        else:  # the first point is already due: follow the points on their own times (JTC)
-            self._active = _ActiveTrajectory(due, traj.positions)
-        self.hold_reason = None
-
-    def sample(self, now: float) -> np.ndarray | None:
-        """Setpoint at ``now`` (None while holding); abandons a running trajectory gone stale."""
-        active = self._active
-        if active is None:
-            return None
-        if self.last_receipt is not None and now - self.last_receipt > self.stale_command_s:
-            self.hold("stale_commands")  # still active = still moving (finished motions go idle)
-            return None
-        return active.sample(now)
-
-    def finished(self, now: float) -> bool:
-        return self._active is None or now >= self._active.t_end
-
-
-# ---------------------------------------------------------------------------------------- gripper
-
-
-class GripperCommander:
-    """Gripper targets (SDK pulses) at the gripper rate, sent only when they change by the deadband.
-
-    JTC semantics on drive_joint; a trajectory gone stale holds the gripper where it is measured,
-    by commanding that position once.
-    """
-
-    def __init__(self, stale_command_s: float, deadband_pulse: float):
-        self.channel = TrajectoryChannel(
-            (GRIPPER_JOINT,), [DRIVE_JOINT_OPEN_RAD], [DRIVE_JOINT_CLOSED_RAD], stale_command_s
-        )
-        self.deadband_pulse = float(deadband_pulse)
-        self.setpoint = np.array([DRIVE_JOINT_OPEN_RAD])
-        self.last_sent_pulse: float | None = None
-        self._hold_sent_for: str | None = None
-
-    def on_trajectory(self, joint_names, points, now: float, measured_drive_joint: float | None,
-                      start_time: float | None = None) -> None:
-        start = self.setpoint
-        if measured_drive_joint is not None and not self.channel.active:
-            start = np.array([measured_drive_joint])
-        self.channel.accept(joint_names, points, now, start=start, start_time=start_time)
-        self.setpoint = start
-        self._hold_sent_for = None
-
-    def tick(self, now: float, measured_pulse: float | None) -> float | None:
-        """Pulse target to send now, or None (nothing new)."""
-        desired = self.channel.sample(now)
-        if desired is None:
-            reason = self.channel.hold_reason
-            if reason == "stale_commands" and measured_pulse is not None \
-                    and self._hold_sent_for != reason:
-                self._hold_sent_for = reason
-                if self.last_sent_pulse is not None and abs(self.last_sent_pulse - measured_pulse) > self.deadband_pulse:
-                    hold_pulse = float(round(measured_pulse))
-                    self.setpoint = np.array([pulse_to_drive_joint(hold_pulse)])
-                    self.last_sent_pulse = hold_pulse
-                    return hold_pulse
-            return None
-        self.setpoint = desired
-        pulse = float(round(drive_joint_to_pulse(float(desired[0]))))  # the SDK sends whole pulses
-        if self.channel.finished(now) and self.last_sent_pulse == pulse:
-            self.channel.hold("idle")  # final target sent: nothing new
-            return None
-        if self.last_sent_pulse is None or abs(pulse - self.last_sent_pulse) >= self.deadband_pulse \
-                or (self.channel.finished(now) and pulse != self.last_sent_pulse):
-            self.last_sent_pulse = pulse
-            return pulse
-        return None
 
 
 # ---------------------------------------------------------------------------------------- SDK session

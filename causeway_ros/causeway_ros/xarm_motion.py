@@ -29,6 +29,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
 from causeway_core.jtc import TrajectoryRejected  # noqa: F401 - re-exported for callers of the streamer
+from causeway_ros.xarm_trajectory import ARM_JOINTS, TrajectoryChannel
 
 REACHED_TOLERANCE_RAD = 1e-9
 AT_REST = 1e-9  # |velocity| (rad/s) and |acceleration| (rad/s^2) below which the streamed state is at rest
@@ -125,8 +126,6 @@ class ArmServoStreamer:
 
     def __init__(self, limits, servo_rate_hz: float, stale_command_s: float, q_initial,
                  motion: MotionLimits | None = None):
-        from causeway_ros.xarm_driver_core import ARM_JOINTS, TrajectoryChannel
-
         self.limits = limits
         self.dt = 1.0 / float(servo_rate_hz)
         self.motion = motion or MotionLimits(limits.max_velocity_rad_s, limits.max_acceleration_rad_s2,
