@@ -500,6 +500,17 @@ def test_xarm_driver_restarted_after_a_fault_moves_nothing_until_enabled(ros_env
         arm_pub.publish(_trajectory(ARM, [(q + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)]))
         spin(1.0)
         assert states[-1][0] - q[0] == pytest.approx(0.05, abs=1e-3)  # motion only after the operator's step
+        t_disable = time.monotonic()
+        rc, said = _arm_cli(env, "disable")  # and the operator can take it away again
+        assert rc == 0 and "disabled; WARN: motion disabled (inactive)" in said, said
+        q = states[-1]
+        arm_pub.publish(_trajectory(ARM, [(q + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)]))
+        spin(1.0)
+        np.testing.assert_allclose(states[-1], q, atol=1e-6)
+        after = [json.loads(line) for line in calls2.read_text().splitlines()]
+        after = [c for c in after if c["mono"] > t_disable]
+        assert any(c["method"] == "set_state" and c["args"] == [4] for c in after)
+        assert not [c for c in after if c["method"] == "set_servo_angle_j" and c["mono"] > t_disable + 0.5]
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
