@@ -116,10 +116,12 @@ def test_tiny_sweep_resume_and_report(dev_bundle, tmp_path, capsys):
     assert report_main([str(results), "--out", str(out)]) == 0
     md = (out / "tiny.md").read_text()
     assert "UNTRAINED" in md and "Table I (cross-object pairs)" in md and "Same-object pairs" in md
+    assert "### Provenance" in md and "State at handoff" in md and "### Per target" in md
     for method in ("bare", "causeway", "cpg", "caa", "action", "placement"):
         assert f"| dev | {method} |" in md
     # from-scratch row: button and plate measured (n=1), shelf and corn missing
-    row = next(line for line in md.splitlines() if line.startswith("| dev |") and line.count("|") == 6)
+    scratch_section = md[md.index("### From-scratch success"):]
+    row = next(line for line in scratch_section.splitlines() if line.startswith("| dev |") and line.count("|") == 6)
     cells = [c.strip() for c in row.strip("|").split("|")][1:]
     assert [c.endswith("(n=1)") for c in cells] == [True, True, False, False] and cells[2:] == ["–", "–"]
     # islands: button → plate has its step-30 bare trial and ρ_plate, nothing at 60 / after
