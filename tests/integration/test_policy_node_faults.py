@@ -168,7 +168,11 @@ def test_unknown_instruction_runs_bare_when_asked(dev_bundle, ros_env, tmp_path)
         assert robot.spin_until(lambda: len(robot.moves(0)) >= 3 or proc.poll() is not None, 180), log.read_text()
         assert proc.poll() is None, log.read_text()
         s = robot.last_status()
-        assert s.instruction == "dance the tango" and not s.instruction_known and s.mode == "bare", s
+        assert s.instruction == "dance the tango" and not s.instruction_known, s
+        # it streams the bare policy's chunks (a loaded runner may hold between two of them with
+        # bad_chunk "chunk ran out", so the mode is read over the run, not at its last status)
+        modes = {st.mode for st in robot.statuses if st.instruction == "dance the tango"}
+        assert "bare" in modes and "causeway" not in modes, modes
         assert "unknown_instruction" not in robot.rejections()
     finally:
         robot.close()

@@ -132,7 +132,7 @@ def test_joint_velocity(j, speed, sign):
     assert (v.accepted, v.cause) == (False, "joint_velocity")
 
 
-@SETTINGS
+@settings(SETTINGS, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # assume() keeps ~1 in 3
 @given(j=st.integers(0, 5), v_prev=st.floats(-1.0, 1.0), dv=st.floats(1.01, 2.0), sign=st.sampled_from([-1, 1]))
 def test_joint_acceleration_against_the_previous_velocity(j, v_prev, dv, sign):
     env = envelope()
