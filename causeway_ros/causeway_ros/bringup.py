@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -120,6 +121,10 @@ def write_summary(run_dir: Path, spec: StackSpec, extra: dict) -> Path:
     return path
 
 
+
+def _raise_keyboard_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="causeway bringup", description=__doc__.splitlines()[0])
     parser.add_argument("--sim", action="store_true", help="start the MuJoCo sim_node too")
@@ -153,6 +158,10 @@ def main(argv: list[str]) -> int:
                      task=args.task, init_index=args.init_index, seed=args.seed, device=args.device,
                      record=not args.no_record, instruction=args.instruction, objects=args.objects or "",
                      scene_file=args.scene_file.resolve() if args.scene_file else None)
+    # Ctrl-C or `kill` stops the stack cleanly, also when bringup was started with SIGINT ignored
+    # (a background job of a non-interactive shell, as CI and nohup start it)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _raise_keyboard_interrupt)
     nodes = [n.start() for n in spec.nodes()]
     print(f"causeway bringup: {', '.join(n.name for n in nodes)} started; logs in {run_dir}/logs")
     t0 = time.monotonic()

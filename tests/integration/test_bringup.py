@@ -86,9 +86,12 @@ def test_bringup_sim_without_instruction_or_policy_stays_up_and_waits(ros_env, t
     from causeway_ros.policy_node import COMMAND_QOS
 
     runs = tmp_path / "runs"
+    # started with SIGINT ignored, as a background job of a non-interactive shell (CI, nohup) starts
+    # it: Ctrl-C / SIGINT must still stop the stack cleanly
     proc = subprocess.Popen([sys.executable, "-m", "causeway_core.cli", "bringup", "--sim", "--no-record"],
                             env=dict(ros_env, CAUSEWAY_RUNS=str(runs)), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                            stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("bringup_probe", context=ctx)
