@@ -1,11 +1,13 @@
 # `make demo` / `causeway demo`: one instruction switch in the headless sim, run bare and then with
-# Causeway. The scenario is the committed flow head on the shelf scene, initial state 7, switched to
-# the button at step 30: a switch on which the write re-enters the button's handoff neighbourhood
-# (the end-to-end test requires it). A showcase of one switch, not a rate (rates:
-# docs/results/README.md).
+# Causeway. The scenario is chosen by a rule: the first switch at step 30, in the harness sweep's
+# order (initial state, then the library's cross-object pairs), on which the headline Causeway trial
+# of the committed flow head completes B (docs/results/reentry/flow_v2.jsonl: shelf -> button,
+# initial state 0, pressed after a handoff at step 122; bare fails every cross-object switch). The
+# ROS stack decodes in wall time, so its run can differ from the harness's. A showcase of one
+# switch, not a rate (rates: docs/results/README.md).
 policy: checkpoints/sim/flow       # policy bundle (relative to the repo root)
 scene_task: shelf                  # scene layout / initial state family
-init_index: 7
+init_index: 0
 seed: 0
 first_instruction: put the bowl on the shelf
 switch_step: 30                    # policy steps (10 Hz) after the first instruction
