@@ -145,10 +145,6 @@ class ReentryLibrary(Mapping[str, TaskReentry]):
             entries[name] = entry
         return cls(entries)
 
-    def retargeted(self, rule: TargetRuleConfig) -> "ReentryLibrary":
-        """The same basins with T* re-made by the current rule (``causeway bundle --retarget``)."""
-        return ReentryLibrary.from_basins(self.basins, rule)
-
     # ------------------------------------------------------------------ persistence
 
     def save(self, folder: str | Path) -> Path:
