@@ -109,7 +109,13 @@ class GainProfile:
       as T* was demonstrated;
     * ``position_taper_m`` κ_p — the position gain tapers like the roll gain of Eq. 15,
       α_p · min(1, |e_p| / κ_p), so the normalised position direction does not push the hand
-      through its target at full strength (0 = off).
+      through its target at full strength (0 = off);
+    * ``handoff_inside`` — the hand counts as inside the handoff neighbourhood of T* only with
+      T*'s demonstrated gripper state as well as its pose (ξ's discrete g: open, closed empty,
+      holding o_B), and the write hands over only from inside: the dwell counts the steps spent
+      inside, leaving the neighbourhood during it resumes APPROACH, and the handoff waits until
+      N_d steps inside are done with the hand inside. (The paper's dwell counts steps from the
+      entry; its neighbourhood is a pose test.)
     """
 
     name: str
@@ -119,19 +125,22 @@ class GainProfile:
     gripper: float
     hold_open: bool = False
     position_taper_m: float = 0.0
+    handoff_inside: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name must be a non-empty string, got {self.name!r}")
         for key in ("position", "approach", "roll_max", "gripper", "position_taper_m"):
             _nonneg(key, getattr(self, key))
-        if not isinstance(self.hold_open, bool):
-            raise ConfigError(f"hold_open must be true or false, got {self.hold_open!r}")
+        for key in ("hold_open", "handoff_inside"):
+            if not isinstance(getattr(self, key), bool):
+                raise ConfigError(f"{key} must be true or false, got {getattr(self, key)!r}")
 
     @property
     def options(self) -> tuple[str, ...]:
         """The options beyond the paper's rule this profile turns on (empty: the headline rule)."""
-        return tuple(n for n, on in (("hold_open", self.hold_open), ("position_taper", self.position_taper_m > 0)) if on)
+        return tuple(n for n, on in (("hold_open", self.hold_open), ("position_taper", self.position_taper_m > 0),
+                                     ("handoff_inside", self.handoff_inside)) if on)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ Phases (one policy step = one call of :meth:`EngagementSchedule.step`, 10 Hz):
                  not open and the hand does not hold o_B (it holds o_A ≠ o_B, or is closed empty),
                  and whenever a closure happens outside the neighbourhood of T* (the re-open
                  branch). For a press task (no grasp: the button) a closed EMPTY hand is part of
-                 its own demonstrations, so only a hand holding something is released there. Ends when the measured opening 1 − closure exceeds ḡ; the return then
+                 its own demonstrations, so only a hand holding a named object is released there. Ends when the measured opening 1 − closure exceeds ḡ; the return then
                  resumes the phase it interrupted (PREPOINT at the switch).
 * ``PREPOINT`` — position target p0 (Eq. 17), orientation target R*; position, approach-axis and
                  tapered roll channels (Eq. 15). Once p0 is reached and the axis aligned
@@ -40,6 +40,8 @@ gains, the current position target and R*, and the errors for the status topic. 
 keeps Eq. 16's two cases apart (gripper alone in RELEASE, position/orientation otherwise); only a
 gain profile's options beyond the paper (:class:`causeway_core.config.GainProfile`: ``hold_open``
 adds the gripper channel to the return, ``position_taper_m`` tapers α_p) change that.
+The option ``handoff_inside`` changes what "inside the neighbourhood" means (T*'s gripper state as
+well as its pose) and makes the dwell count steps inside, handing over only from inside.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ from causeway_core.state import (
     OPEN_PHASE,
     EntryBasin,
     GripperState,
+    gripper_label,
     object_centric_state,
 )
 from causeway_core.targets import TaskTargets, in_neighbourhood, prepoint
@@ -95,7 +98,8 @@ class ScheduleStep:
     p_star              the current world-frame p* (None without a target);
     e_p, e_perp, r      errors toward the reference target (p0 before the switch to p*, else p*)
                         and R*, world frame (m, rad); None without a target;
-    in_neighbourhood    hand inside the handoff neighbourhood of T*;
+    in_neighbourhood    hand inside the handoff neighbourhood of T* (with ``handoff_inside``: in
+                        T*'s gripper state too);
     reason              why this phase (for logs and the status topic).
     """
 
@@ -153,6 +157,7 @@ class EngagementSchedule:
         self._prepoint_reached = False
         self._gamma_steps = 0
         self._dwell_steps = 0
+        self._dwell_started = False
         self._grasp_steps = 0
         self._latched: dict[str, np.ndarray] = {}
 
@@ -179,20 +184,29 @@ class EngagementSchedule:
         return target.world_pose({ref: self._latched[ref]})
 
     def _release_needed(self, g: GripperState) -> bool:
-        """Open the hand first? When it holds something (o_A ≠ o_B: Sec. IV-B), and — for a
-        pick-and-place target — when it is closed empty (a premature grasp). A press task's own
-        demonstrations close the empty hand (the closed fingertips press), so for it a closed
-        empty hand is a demonstrated state, not a reason to release."""
+        """Open the hand first? When it holds o_A ≠ o_B (Sec. IV-B: a grasp with a named object
+        in the hand), and — for a pick-and-place target — when it is closed at all (a premature
+        grasp). A press task's own demonstrations close the empty hand (the closed fingertips
+        press), so for it a closed hand with no object in it is a demonstrated state, not a reason
+        to release: fingers that lag a fluctuating close command read as a stalled grasp
+        (``GripperState.holding``) with nothing within reach of the TCP."""
         assert self.task is not None
         if g.is_open:
             return False
-        return g.holding or self.task.has_grasp
+        return self.task.has_grasp or (g.holding and g.held_object is not None)
 
     def _holds_open_on_return(self) -> bool:
         """The ``hold_open`` option applies: the open branch toward a T* whose demonstrated hand is
         open (T* lies ``approach_offset_m`` before contact, so a closure there is premature)."""
         assert self.targets is not None
         return self._branch == OPEN_PHASE and self.targets[OPEN_PHASE].gripper_label == "open"
+
+    def _inside(self, pose_inside: bool, g: GripperState) -> bool:
+        """Inside the handoff neighbourhood of T*: the pose test; with the ``handoff_inside``
+        option, also T*'s demonstrated gripper state (the discrete g of ξ)."""
+        if not (pose_inside and self.gain_profile.handoff_inside):
+            return pose_inside
+        return gripper_label(g) == self.targets[self._branch].gripper_label
 
     def _holds_target_object(self, g: GripperState) -> bool:
         assert self.task is not None
@@ -204,8 +218,9 @@ class EngagementSchedule:
         self._reason = reason
         if resume:
             return
-        if phase is Phase.DWELL:
-            self._dwell_steps = 0
+        if phase is Phase.DWELL and not (self._dwell_started and self.gain_profile.handoff_inside):
+            self._dwell_steps = 0  # handoff_inside: a re-entry resumes the count of steps inside
+            self._dwell_started = True
         if phase is Phase.PREPOINT:
             self._prepoint_reached = False
             self._gamma_steps = 0
@@ -251,7 +266,8 @@ class EngagementSchedule:
 
         for _ in range(6):  # transitions may chain within one step (e.g. RELEASE → PREPOINT)
             p_star, R_star = self._target_pose(gripper, object_positions)
-            nb = in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood)
+            pose_nb = in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood)
+            nb = self._inside(pose_nb, gripper)
             phase = self._phase
             if phase in (Phase.BARE, Phase.HANDOFF):
                 break
@@ -273,7 +289,7 @@ class EngagementSchedule:
                         self._enter(Phase.RELEASE, "o_B lost with the gripper closed: release")
                     continue
             elif not gripper.is_open:
-                if nb and gripper.holding:
+                if pose_nb and gripper.holding:
                     self._grasp_steps += 1
                     if self._grasp_steps >= cfg.early_handoff_steps:
                         self._enter(Phase.HANDOFF, "early handoff: non-empty grasp inside the neighbourhood")
@@ -311,6 +327,9 @@ class EngagementSchedule:
                     continue
                 break
             if phase is Phase.DWELL:
+                if self.gain_profile.handoff_inside and not nb:
+                    self._enter(Phase.APPROACH, "left the neighbourhood during the dwell: approach again")
+                    break
                 if self._dwell_steps >= cfg.n_dwell:
                     self._enter(Phase.HANDOFF, f"dwell of N_d={cfg.n_dwell} steps done")
                     break
@@ -320,7 +339,7 @@ class EngagementSchedule:
             raise RuntimeError("schedule transitions did not settle")
 
         p_star, R_star = self._target_pose(gripper, object_positions)
-        nb = in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood)
+        nb = self._inside(in_neighbourhood(p, R, p_star, R_star, cfg.neighbourhood), gripper)
         before_pstar = self._phase in (Phase.RELEASE, Phase.PREPOINT)
         ref = prepoint(p_star, R_star, cfg.prepoint_distance_m) if before_pstar else p_star
         return self._output(Phase(self._phase), ref, R_star, p_star, nb, p, R)

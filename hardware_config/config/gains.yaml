@@ -38,7 +38,8 @@ profiles:
     gripper: 1.0
   # Options beyond the paper's rule (config.GainProfile): each is evaluated as its own row, never
   # as the headline Causeway. hold_open: the gripper channel joins the return (through the dwell)
-  # to a T* whose demonstrated hand is open; position_taper_m: α_p · min(1, |e_p| / κ_p).
+  # to a T* whose demonstrated hand is open; position_taper_m: α_p · min(1, |e_p| / κ_p);
+  # handoff_inside: hand over only from inside T*'s neighbourhood, in T*'s gripper state.
   flow_hold_open:
     extends: flow
     hold_open: true
@@ -47,4 +48,25 @@ profiles:
     hold_open: true
   diffusion_hold_open:
     extends: diffusion
+    hold_open: true
+  flow_handoff_inside:
+    extends: flow
+    handoff_inside: true
+  flow_inside_hold_open:
+    extends: flow
+    handoff_inside: true
+    hold_open: true
+  parallel_handoff_inside:
+    extends: parallel
+    handoff_inside: true
+  parallel_inside_hold_open:
+    extends: parallel
+    handoff_inside: true
+    hold_open: true
+  diffusion_handoff_inside:
+    extends: diffusion
+    handoff_inside: true
+  diffusion_inside_hold_open:
+    extends: diffusion
+    handoff_inside: true
     hold_open: true

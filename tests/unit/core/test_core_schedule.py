@@ -283,6 +283,12 @@ def test_press_task_keeps_a_closed_empty_hand_but_releases_a_held_object():
     s2 = EngagementSchedule(LIB["button"], BUTTON_TARGETS, GAINS, CFG, None)
     out = s2.step(FAR, R_DOWN, g, dict(held, button=BUTTON))
     assert out.phase is Phase.RELEASE and dict(out.gains) == {"gripper": GAINS.gripper}
+    # fingers stalled short of the command with no object within reach: not a held o_A
+    stalled = gripper_state(0.6, 0.9, TH, previous_closure=0.6, tcp_position=FAR, object_positions=objs)
+    assert stalled.holding and stalled.held_object is None
+    s3 = EngagementSchedule(LIB["button"], BUTTON_TARGETS, GAINS, CFG, None)
+    assert s3.step(FAR, R_DOWN, stalled, objs).phase is Phase.PREPOINT
+    assert s3.step(FAR + [0.02, 0, 0], R_DOWN, stalled, objs).phase is Phase.PREPOINT
 
 
 def test_hold_open_option_adds_the_gripper_channel_to_the_open_return_only():
@@ -309,3 +315,37 @@ def test_position_taper_option_scales_the_position_gain_near_its_target():
     out = s.step(P_STAR + [0, 0, 0.02], R_DOWN, OPEN, OBJ)
     assert out.gains["position"] == pytest.approx(GAINS.position * 0.02 / 0.05)
     assert taper.options == ("position_taper",) and GAINS.options == ()
+
+
+def test_handoff_inside_option_hands_over_only_from_inside_with_the_demonstrated_gripper():
+    """handoff_inside: a closed empty hand at an open-hand T*'s pose is outside (re-open), the
+    dwell counts steps inside only and leaving it resumes APPROACH; the paper's rule (default)
+    dwells through both and hands over after N_d steps from the entry."""
+    inside = dataclasses.replace(GAINS, handoff_inside=True)
+    near, away = P_STAR + [0, 0, 0.01], P_STAR + [0, 0, 0.05]
+
+    def to_approach(s):
+        s.step(FAR, R_DOWN, OPEN, OBJ)
+        assert s.step(P0, R_DOWN, OPEN, OBJ).phase is Phase.APPROACH
+
+    paper = sched()
+    to_approach(paper)
+    out = paper.step(near, R_DOWN, CLOSED_EMPTY, OBJ)
+    assert out.phase is Phase.DWELL and out.in_neighbourhood  # a closure inside waits
+    opt = EngagementSchedule(LIB["plate"], TARGETS, inside, CFG, None)
+    to_approach(opt)
+    out = opt.step(near, R_DOWN, CLOSED_EMPTY, OBJ)
+    assert out.phase is Phase.RELEASE and not out.in_neighbourhood and dict(out.gains) == {"gripper": GAINS.gripper}
+    out = opt.step(near, R_DOWN, OPEN, OBJ)  # re-opened: the dwell starts inside
+    assert out.phase is Phase.DWELL and out.in_neighbourhood
+
+    # The dwell: leaving it returns to APPROACH (roll on again), the count of steps inside resumes.
+    paper_steps, opt_steps = [], []
+    for k in range(CFG.n_dwell + 3):
+        p = away if k in (3, 4) else near
+        paper_steps.append(paper.step(p, R_DOWN, OPEN, OBJ).phase)
+        opt_steps.append(opt.step(p, R_DOWN, OPEN, OBJ).phase)
+    assert paper_steps.index(Phase.HANDOFF) == CFG.n_dwell - 1  # N_d steps from the entry, inside or not
+    assert opt_steps[3:5] == [Phase.APPROACH, Phase.APPROACH]
+    assert opt_steps.index(Phase.HANDOFF) == CFG.n_dwell + 1  # two steps outside: two steps later
+    assert inside.options == ("handoff_inside",)
