@@ -15,6 +15,14 @@ expert's clean actions):
   --action-noise SIGMA        DART (Laskey et al., CoRL 2017): Gaussian noise of SIGMA m per axis
                               added to the *executed* translation while the expert moves; the
                               recorded action is the expert's own.
+  --rotation-noise SIGMA      the same on the executed rotation (rad per axis of the rotation
+                              vector): the hand tilts and rolls off the expert's top-down
+                              orientation and the recorded actions turn it back, so the demos
+                              visit orientations around the demonstrated ones, not one axis.
+  --start-spread P,TILT,YAW   per episode the arm starts off the home pose: the TCP moved by up to
+                              P m per axis, tilted by up to TILT deg about a random horizontal axis
+                              and yawed by up to YAW deg (uniform draws; IK from home); the expert
+                              plans from there. The scene (objects) is the initial state's.
 A third makes the corn demos turn one way (``ExpertConfig.corn_grasp_yaw``):
   --corn-grasp-yaw RAD        of the two TCP yaws across the cob, the expert grasps at the one
                               nearest this world yaw (default: nearest the TCP's current yaw,
@@ -42,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -98,6 +107,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="per-episode grasp aim, TCP z relative to the bowl/cob centre (m), drawn uniformly")
     p.add_argument("--action-noise", type=float, default=0.0, metavar="SIGMA",
                    help="DART noise on the executed translation while the expert moves (m per axis)")
+    p.add_argument("--rotation-noise", type=float, default=0.0, metavar="SIGMA",
+                   help="DART noise on the executed rotation while the expert moves (rad per axis)")
+    p.add_argument("--start-spread", default=None, metavar="P,TILT,YAW",
+                   help="start off home: TCP offset up to P m per axis, tilt up to TILT deg, yaw up to YAW deg")
     p.add_argument("--corn-grasp-yaw", type=float, default=None, metavar="RAD",
                    help="grasp the cob at the TCP yaw across it nearest this world yaw (rad)")
     p.add_argument("--takeover", default=None, metavar="BUNDLE",
@@ -116,6 +129,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         a.grasp_aim = (low, high)
     if not 0.0 <= a.action_noise <= 0.005:
         p.error(f"--action-noise must be in [0, 0.005] m, got {a.action_noise}")
+    if not 0.0 <= a.rotation_noise <= 0.05:
+        p.error(f"--rotation-noise must be in [0, 0.05] rad, got {a.rotation_noise}")
+    a.start = None
+    if a.start_spread is not None:
+        try:
+            pos, tilt, yaw = (float(x) for x in a.start_spread.split(","))
+        except ValueError:
+            p.error(f"--start-spread must be P,TILT,YAW (m, deg, deg), got {a.start_spread!r}")
+        if not (0.0 <= pos <= 0.15 and 0.0 <= tilt <= 30.0 and 0.0 <= yaw <= 90.0):
+            p.error(f"--start-spread must satisfy 0 <= P <= 0.15 m, 0 <= TILT <= 30 deg, 0 <= YAW <= 90 deg, got {a.start_spread}")
+        a.start = (pos, math.radians(tilt), math.radians(yaw))
     a.lead_steps = None
     if (a.takeover is None) != (a.takeover_after is None):
         p.error("--takeover and --takeover-after go together")
@@ -151,13 +175,37 @@ def episode_expert(grasp_aim: tuple[float, float] | None, rng: np.random.Generat
     return ScriptedExpert(ExpertConfig(bowl_grasp_dz=dz, corn_grasp_dz=dz, corn_grasp_yaw=corn_grasp_yaw)), dz
 
 
-def executed_action(action: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
-    """DART: the expert's action with N(0, sigma^2) added to its translation while it moves."""
-    if sigma <= 0.0 or not np.any(action[:3]):
-        return action
+def executed_action(action: np.ndarray, sigma: float, rng: np.random.Generator,
+                    sigma_rot: float = 0.0) -> np.ndarray:
+    """DART: the expert's action with N(0, sigma^2) added to its translation while it translates,
+    and N(0, sigma_rot^2) to its rotation vector while it moves at all (a still expert, DONE or
+    pressing, is left alone; with sigma_rot 0 the draws are the translation-only option's)."""
     out = np.array(action, dtype=float)
-    out[:3] += rng.normal(0.0, sigma, size=3)
+    if sigma > 0.0 and np.any(action[:3]):
+        out[:3] += rng.normal(0.0, sigma, size=3)
+    if sigma_rot > 0.0 and np.any(action[:6]):
+        out[3:6] += rng.normal(0.0, sigma_rot, size=3)
     return out
+
+
+def start_pose(world, spread: tuple[float, float, float], rng: np.random.Generator) -> dict:
+    """Move the arm off home for one episode (``--start-spread``): TCP offset uniform in
+    [-P, P]^3 (m, link_base), the orientation tilted by U(0, TILT) about a random horizontal axis
+    and yawed by U(-YAW, YAW) about world z, then IK from home. Returns what was drawn."""
+    from causeway_core.geometry import so3_exp
+
+    pos, tilt, yaw = spread
+    p, R = world.ee_pose()
+    axis = rng.normal(size=2)
+    axis = np.r_[axis / np.linalg.norm(axis), 0.0]
+    dp = rng.uniform(-pos, pos, size=3)
+    t, y = float(rng.uniform(0.0, tilt)), float(rng.uniform(-yaw, yaw))
+    R_new = so3_exp(np.array([0.0, 0.0, y])) @ so3_exp(t * axis) @ R
+    res = world.kin.ik(p + dp, R_new, world.arm_q())
+    if not res.converged:
+        return {"converged": False}
+    world.set_joint_state(res.q, 0.0)
+    return {"converged": True, "offset_m": dp.tolist(), "tilt_rad": t, "yaw_rad": y}
 
 
 def policy_lead(ctx, task: str, init_index: int, seed: int, steps: int, torch_seed: int) -> bool:
@@ -205,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     n_init = world.layout.n_initial_states
     summary = {"episodes": {}, "failed": {}, "steps": {}, "seed": args.seed,
                "grasp_aim_range_m": args.grasp_aim, "action_noise_m": args.action_noise,
+               "rotation_noise_rad": args.rotation_noise, "start_spread": args.start_spread,
                "corn_grasp_yaw_rad": args.corn_grasp_yaw, "grasp_aims_m": {},
                "takeover": {"bundle": args.takeover, "after_steps": args.lead_steps, "led_steps": {},
                             "policy_done": {}} if ctx is not None else None}
@@ -224,6 +273,11 @@ def main(argv: list[str] | None = None) -> int:
             rng = np.random.default_rng([args.seed, SIM_TASKS.index(task), episode])
             if ctx is None:
                 obs = world.reset(task, init_index, seed)
+                if args.start is not None:
+                    if not start_pose(world, args.start, rng)["converged"]:
+                        failed += 1
+                        continue
+                    obs = world.observe(render=render)
             else:  # policy_lead resets the scene the same way
                 lead = int(rng.integers(args.lead_steps[0], args.lead_steps[1] + 1))
                 if policy_lead(ctx, task, init_index, seed, lead, int(rng.integers(2**31))):
@@ -236,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.max_steps):
                 action = expert.act(world)
                 frames.append(frame_from(obs, action, instruction, render))
-                obs = world.step(executed_action(action, args.action_noise, rng))
+                obs = world.step(executed_action(action, args.action_noise, rng, args.rotation_noise))
                 if expert.phase == "DONE":
                     break
             if not world.success(task):

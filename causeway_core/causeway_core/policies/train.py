@@ -11,8 +11,10 @@ net, meant for a GPU machine). Training is the only source of behaviour: nothing
 
 Fine-tuning: ``--init-from CHECKPOINT`` starts from a trained checkpoint of the same head and
 preset instead of random weights, and keeps that checkpoint's normalisation stats (its network was
-trained on them), so new demonstrations refine a policy rather than retrain it; ``--lr`` sets the
-peak learning rate of the schedule (the preset's by default).
+trained on them), so new demonstrations refine a policy rather than retrain it; ``--restat`` takes
+the new frames' stats instead (demonstrations of states the old stats put tens of σ away, e.g. a
+tilted hand where the old demos never tilted); ``--lr`` sets the peak learning rate of the
+schedule (the preset's by default).
 
 Weight averaging: ``--ema-decay D`` saves the exponential moving average of the weights instead of
 the last ones (Diffusion Policy, Chi et al. 2023, evaluates its EMA weights), with the usual
@@ -96,6 +98,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         "50-300 needs it (runs of at most 300 steps are not cut)")
     p.add_argument("--init-from", default=None,
                    help="fine-tune this trained checkpoint (same head and --config; its normalisation is kept)")
+    p.add_argument("--restat", action="store_true",
+                   help="with --init-from: normalise with these frames' stats instead of the checkpoint's "
+                        "(demonstrations that cover states the checkpoint's stats call tens of sigma away)")
     p.add_argument("--lr", type=float, default=None, help="peak learning rate (default: the preset's)")
     p.add_argument("--action-normalization", choices=ACTION_NORMALIZATIONS, default=None,
                    help="how actions are normalised for the network (default: the --init-from checkpoint's, "
@@ -215,6 +220,10 @@ def main(argv: list[str] | None = None) -> int:
 
     start_weights, stats, start_normalization = (checkpoint_start(args.init_from, args.head, preset, table)
                                                  if args.init_from else (None, table.stats, "mean_std"))
+    if args.restat:
+        if not args.init_from:
+            raise SystemExit("--restat goes with --init-from (a run from scratch uses its frames' stats anyway)")
+        stats = table.stats
     action_normalization = args.action_normalization or start_normalization
     policy, pre, post = build_policy(args.head, preset, table, device, stats, action_normalization)
     if start_weights is not None:
@@ -304,6 +313,7 @@ def main(argv: list[str] | None = None) -> int:
         "batch_size": batch_size,
         "seed": args.seed,
         "init_from": args.init_from,
+        "restat": bool(args.restat),
         "lr": lr,
         "ema_decay": args.ema_decay,
         "action_normalization": action_normalization,
@@ -349,7 +359,9 @@ def _training_md(r: dict) -> str:
         + f"; instructions: {r['tasks']}\n"
         f"- seed: {r['seed']}; steps: {r['steps']} × batch {r['batch_size']}; peak lr {r['lr']:g}"
         + (f"; weights: EMA, decay {r['ema_decay']:g}" if r.get("ema_decay") else "") + "\n"
-        + (f"- fine-tuned from: {r['init_from']} (its normalisation stats kept)\n" if r["init_from"] else "")
+        + (f"- fine-tuned from: {r['init_from']} ("
+           + ("normalisation stats re-computed from these frames" if r.get("restat") else "its normalisation stats kept")
+           + ")\n" if r["init_from"] else "")
         + f"- device: {r['device']}; torch {r['torch']}\n"
         f"- wall time: {r['train_wall_s']} s training (+ {r['data_load_s']} s data)\n"
         f"- final loss (mean of last 100 steps): {r['final_loss_mean_last100']:.5f}\n"

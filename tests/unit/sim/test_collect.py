@@ -82,9 +82,45 @@ def test_collect_grasp_aim_and_dart_noise(tmp_path):
     assert np.abs(labels[:, :3]).max() <= 0.0111  # the recorded actions are the expert's own
 
 
+def _tilt_deg(ee_pose: np.ndarray) -> np.ndarray:
+    """Angle (deg) between the TCP approach axis and world −z, per frame of observation.ee_pose."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_quat(ee_pose[:, 3:7]).as_matrix()
+    return np.degrees(np.arccos(np.clip(-R[:, 2, 2], -1.0, 1.0)))
+
+
+def test_collect_rotation_noise_and_start_spread_widen_the_orientations():
+    """--rotation-noise and --start-spread make the demos visit tilted hands (the nominal expert
+    is top-down within half a degree) while the labels turn the hand back: the recorded
+    rotation increments stay within the expert's angular speed cap, and every demo still succeeds."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from sim_bridge.collect import main
+    from sim_bridge.expert import ExpertConfig
+
+    with tempfile.TemporaryDirectory() as tmp:
+        arrays, summaries = {}, {}
+        for name, extra in {"nominal": [], "wide": ["--rotation-noise", "0.03", "--start-spread", "0.05,10,30"]}.items():
+            out = Path(tmp) / name
+            assert main(["--tasks", "plate", "--episodes-per-task", "1", "--out", str(out), "--no-render",
+                         "--repo-id", f"test/{name}", "--seed", "7", *extra]) == 0
+            arrays[name] = _episode_arrays(out, f"test/{name}")
+            summaries[name] = json.loads((out / "collect_summary.json").read_text())
+    nominal, wide = _tilt_deg(arrays["nominal"]["observation.ee_pose"]), _tilt_deg(arrays["wide"]["observation.ee_pose"])
+    assert nominal.max() < 0.5
+    assert np.median(wide) > 0.5 and wide.max() > 2.0
+    labels = arrays["wide"]["action"][:, 3:6]
+    assert np.linalg.norm(labels, axis=1).max() <= ExpertConfig().w_max + 1e-9
+    assert summaries["wide"]["failed"]["plate"] == 0 and summaries["wide"]["rotation_noise_rad"] == 0.03
+
+
 @pytest.mark.parametrize("bad", [["--grasp-aim-range", "low,high"], ["--grasp-aim-range=0.01,-0.01"],
                                  ["--grasp-aim-range=-0.05,0.0"], ["--action-noise", "0.1"],
-                                 ["--action-noise", "-0.001"]])
+                                 ["--action-noise", "-0.001"], ["--rotation-noise", "0.2"],
+                                 ["--start-spread", "0.05,10"], ["--start-spread", "0.05,45,0"]])
 def test_collect_rejects_bad_augmentation(tmp_path, bad):
     from sim_bridge.collect import main
 
