@@ -33,7 +33,7 @@ diagnostics:
   escape_threshold: 0.5           # |F(s)| counts instructions with escape rate >= this
   gate_steps: [0, 10, 20, 30, 40, 50, 60]
   tolerance:                      # entry-basin tolerance sweep around the open-phase T* (Fig. 2)
-    position_m: [-0.06, -0.03, 0.0, 0.03, 0.06]
-    approach_deg: [-30, -20, 0, 20, 30]
-    roll_rad: [-0.3, -0.15, 0.0, 0.25, 0.5]
+    position_m: [-0.04, -0.02, -0.01, 0.0, 0.01, 0.02, 0.04]   # fine enough to resolve a band under the paper's 30 mm
+    approach_deg: [-20, -10, -5, -2, -1, 0, 1, 2, 5, 10, 20]
+    roll_rad: [-0.3, -0.15, -0.05, 0.0, 0.05, 0.15, 0.3, 0.5]
     horizon: 200

@@ -110,9 +110,9 @@ class ToleranceSweepConfig:
     """Offsets around the open-phase T* (Fig. 2): position along the approach-normal x axis of R*
     (m), approach-axis tilt (deg, about R*'s x axis), roll about the approach axis (rad)."""
 
-    position_m: tuple[float, ...] = (-0.06, -0.03, 0.0, 0.03, 0.06)
-    approach_deg: tuple[float, ...] = (-30.0, -20.0, 0.0, 20.0, 30.0)
-    roll_rad: tuple[float, ...] = (-0.3, -0.15, 0.0, 0.25, 0.5)
+    position_m: tuple[float, ...] = (-0.04, -0.02, -0.01, 0.0, 0.01, 0.02, 0.04)
+    approach_deg: tuple[float, ...] = (-20.0, -10.0, -5.0, -2.0, -1.0, 0.0, 1.0, 2.0, 5.0, 10.0, 20.0)
+    roll_rad: tuple[float, ...] = (-0.3, -0.15, -0.05, 0.0, 0.05, 0.15, 0.3, 0.5)
     horizon: int = 200
 
     def __post_init__(self) -> None:

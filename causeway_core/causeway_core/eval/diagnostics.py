@@ -332,13 +332,12 @@ def run_gate(spec: TrialSpec, ctx) -> dict[str, Any]:
 
 
 def run_diagnostic_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
-    if spec.kind == "escape":
-        return run_escape(spec, ctx)
-    if spec.kind == "tolerance":
-        return run_tolerance(spec, ctx)
-    if spec.kind == "gate":
-        return run_gate(spec, ctx)
-    raise ValueError(f"no diagnostic for trial kind {spec.kind!r}")
+    """Run a diagnostic trial; its record names the bundle, code and T* rule it ran (as the
+    switch and scratch trials do), so ``causeway report`` can tell results of another head apart."""
+    runners = {"escape": run_escape, "tolerance": run_tolerance, "gate": run_gate}
+    if spec.kind not in runners:
+        raise ValueError(f"no diagnostic for trial kind {spec.kind!r}")
+    return {**runners[spec.kind](spec, ctx), **ctx.provenance}
 
 
 # ----------------------------------------------------------------------------- gate curve
