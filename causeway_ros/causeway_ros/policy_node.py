@@ -42,7 +42,6 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import String
@@ -53,6 +52,7 @@ from causeway_msgs.msg import ObjectPoses, Status
 from causeway_core.observation import RobotObservation
 from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
 from causeway_ros import ros_conversions as conv
+from causeway_ros.parameters import read_only_descriptor
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # The own xArm driver's DiagnosticStatus (causeway_ros.xarm_driver.DIAGNOSTIC_NAME; kept here so the
@@ -61,6 +61,8 @@ DRIVER_DIAGNOSTIC_NAME = "xarm_driver: arm"
 INSTRUCTION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 MAX_INSTRUCTION_CHARS = 512
 
+# (name, default, description); the stale watchdogs' defaults here only type them: the declared
+# defaults are safety.yaml's (parameter_defaults_and_bounds).
 PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("policy", "", "policy bundle folder (LeRobot checkpoint + reentry/ + causeway.yaml)"),
     ("device", "cpu", "torch device for the policy: cpu, cuda, cuda:0 ..."),
@@ -70,8 +72,9 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("n_action_steps", 0, "actions executed from a chunk before the next one is decoded (0 = the bundle's, "
                           "config.json n_action_steps)"),
     ("stale_joint_states_ms", 250.0, "hold when /joint_states arrived, or was stamped (header.stamp, node clock), "
-                                     "longer ago than this"),
-    ("stale_images_ms", 500.0, "hold when any camera image is older than this"),
+                                     "longer ago than this (default and upper bound: safety.yaml's stale_joint_states_s)"),
+    ("stale_images_ms", 500.0, "hold when any camera image arrived, or was stamped (header.stamp, node clock), "
+                               "longer ago than this (default and upper bound: safety.yaml's stale_images_s)"),
     ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
     ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
     ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
@@ -81,32 +84,30 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
                                     "islands study)"),
 )
 # Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
-# stops the node at start with the parameter's name and range. The stale watchdogs stay within
-# what can still stop an arm in time (a 1e9 ms watchdog is none) and above one 100 Hz tick.
+# stops the node at start with the parameter's name and range.
 BOUNDS: dict[str, tuple[float, float]] = {
     "control_rate_hz": (1.0, 100.0),
     "n_action_steps": (0, 1000),
-    "stale_joint_states_ms": (10.0, 1000.0),
-    "stale_images_ms": (10.0, 2000.0),
     "status_rate_hz": (0.1, 50.0),
     "noise_seed": (0, 2**31 - 1),
 }
+# The stale watchdogs: safety.yaml's thresholds are their defaults and their upper bounds (a
+# parameter may tighten a watchdog, never loosen it past the envelope's; a 1e9 ms one is none);
+# the lower bound is one 100 Hz tick.
+STALE_WATCHDOGS = {"stale_joint_states_ms": "stale_joint_states_s", "stale_images_ms": "stale_images_s"}
+
+
+def parameter_defaults_and_bounds(safety: SafetyConfig) -> tuple[dict[str, object], dict[str, tuple[float, float]]]:
+    """The declared defaults and ranges, the stale watchdogs' taken from ``safety``."""
+    defaults = {name: default for name, default, _text in PARAMETERS}
+    bounds = dict(BOUNDS)
+    for param, key in STALE_WATCHDOGS.items():
+        limit_ms = 1000.0 * float(getattr(safety, key))
+        defaults[param] = limit_ms
+        bounds[param] = (10.0, max(10.0, limit_ms))
+    return defaults, bounds
 METHODS = ("causeway", "bare")
 UNKNOWN_INSTRUCTION = ("hold", "bare")
-
-
-def descriptor(name: str, default, text: str) -> ParameterDescriptor:
-    """Read-only (the node reads every parameter once, at start: a later change would not apply),
-    with the range of ``BOUNDS``."""
-    d = ParameterDescriptor(description=text, read_only=True)
-    if name in BOUNDS:
-        lo, hi = BOUNDS[name]
-        if isinstance(default, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-        else:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        d.additional_constraints = f"{lo} <= {name} <= {hi}"
-    return d
 
 
 def load_controller(path, device: str = "cpu", gain_profile: str | None = None, method: str = "causeway",
@@ -141,8 +142,10 @@ class _ChunkCursor:
 class PolicyNode(Node):
     def __init__(self, controller_factory=None) -> None:
         super().__init__("policy_node")
-        for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, descriptor(name, default, text))
+        safety_config = SafetyConfig.load()
+        defaults, bounds = parameter_defaults_and_bounds(safety_config)
+        for name, _default, text in PARAMETERS:
+            self.declare_parameter(name, defaults[name], read_only_descriptor(name, defaults[name], text, bounds))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
         if p("method") not in METHODS:
             raise ValueError(f"parameter method must be one of {list(METHODS)}, got {p('method')!r}")
@@ -161,12 +164,12 @@ class PolicyNode(Node):
         self.n_action_steps = self.controller.config.n_action_steps
         self.kin = self.controller.kinematics
         self.safety = SafetyEnvelope(
-            SafetyConfig.load(), self.kin.lower, self.kin.upper, self.kin.fk, self.rejections
+            safety_config, self.kin.lower, self.kin.upper, self.kin.fk, self.rejections
         )
 
         self._lock = threading.Lock()
         self._joint: tuple[np.ndarray, float, float, float] | None = None  # q, closure, receive time, header stamp
-        self._images: dict[str, tuple[np.ndarray, float]] = {}
+        self._images: dict[str, tuple[np.ndarray, float, float]] = {}  # image, receive time, header stamp
         self._objects: dict[str, np.ndarray] = {}
         self._cursor: _ChunkCursor | None = None
         self._stopped = False
@@ -249,7 +252,7 @@ class PolicyNode(Node):
             self.rejections.record("stale_images", f"bad image on {camera}: {exc}")
             return
         with self._lock:
-            self._images[camera] = (img, self._now())
+            self._images[camera] = (img, self._now(), conv.stamp_seconds(msg.header.stamp))
 
     def _on_objects(self, msg: ObjectPoses) -> None:
         objs = {}
@@ -347,6 +350,12 @@ class PolicyNode(Node):
             if cam not in images or now - images[cam][1] > self.stale_image_s:
                 self._hold("stale_images", f"camera {cam} " + ("silent" if cam not in images else
                            f"{1000 * (now - images[cam][1]):.0f} ms old"))
+                return None
+            # As for the joints: an image taken long ago is stale however late it was delivered
+            # (a frame queued behind a starved executor, a replayed bag).
+            if abs(now - images[cam][2]) > self.stale_image_s:
+                self._hold("stale_images", f"camera {cam} stamped {1000 * abs(now - images[cam][2]):.0f} ms "
+                           f"{'in the past' if now >= images[cam][2] else 'in the future'} of the node's clock")
                 return None
         return RobotObservation(
             joint_positions=joint[0], gripper_closure=joint[1],

@@ -123,6 +123,19 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         t = time.monotonic()
         assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume"
 
+        # Camera frames that arrive on time but were taken 2 s ago (queued behind a starved
+        # executor, a replayed bag): the same.
+        robot.image_stamp_offset_s = -2.0
+        before = robot.rejections().get("stale_images", 0)
+        t_off = time.monotonic()
+        robot.spin_for(1.5)
+        assert robot.rejections().get("stale_images", 0) > before
+        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        assert not robot.moves(t_hold + 0.05)
+        robot.image_stamp_offset_s = 0.0
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume"
+
         # Outside the workspace (elbow folded: TCP behind the base, x < 0.10 m): every command
         # rejected, arm held.
         robot.q = robot.q.copy()

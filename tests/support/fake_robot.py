@@ -33,6 +33,7 @@ class FakeRobot:
         self.q = np.array(q, dtype=float)
         self.publish = {"joints": True, "front": True, "wrist": True, "objects": True}
         self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
+        self.image_stamp_offset_s = 0.0  # < 0: camera frames stamped that far in the past (frames delivered late)
         self.arm_cmds: list[tuple[float, object]] = []
         self.arm_q: list[np.ndarray] = []  # self.q at each command's receipt
         self.statuses: list = []
@@ -71,6 +72,10 @@ class FakeRobot:
             if self.publish[cam]:
                 img = Image(height=224, width=224, encoding="rgb8", step=224 * 3)
                 img.header.stamp = stamp
+                if self.image_stamp_offset_s:
+                    from rclpy.duration import Duration
+
+                    img.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.image_stamp_offset_s)).to_msg()
                 img.data = self.image.tobytes()
                 pub.publish(img)
         if not self.publish["objects"]:  # e.g. the robot with nothing publishing the object poses

@@ -43,6 +43,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -110,6 +111,7 @@ class _Recording:
     joint_c: list[float] = field(default_factory=list)
     joint_stamp: list[float] = field(default_factory=list)  # header.stamp [s]
     image_ns: dict[str, list[int]] = field(default_factory=dict)
+    image_stamp: dict[str, list[float]] = field(default_factory=dict)  # header.stamp [s]
     objects_t: list[float] = field(default_factory=list)
     objects: list[dict[str, np.ndarray]] = field(default_factory=list)
     instructions: list[tuple[float, str]] = field(default_factory=list)
@@ -137,6 +139,15 @@ class _Recording:
         raise RedecodeError(f"image of camera {cam} at {ns} ns vanished from the bag")
 
 
+def _cdr_header_stamp(data: bytes) -> float:
+    """header.stamp [s] of a CDR-serialised message that starts with a std_msgs/Header (an Image),
+    read without deserialising its pixels: the 4-byte encapsulation (byte 1: 1 = little endian),
+    then builtin_interfaces/Time {int32 sec, uint32 nanosec}."""
+    order = "<" if data[1] & 1 else ">"
+    sec, nanosec = struct.unpack_from(order + "iI", data, 4)
+    return sec + 1e-9 * nanosec
+
+
 def _read(files: list[Path], cameras: tuple[str, ...]) -> _Recording:
     from rclpy.serialization import deserialize_message
 
@@ -144,13 +155,14 @@ def _read(files: list[Path], cameras: tuple[str, ...]) -> _Recording:
 
     image_topics = {f"/camera/{c}/image_raw": c for c in cameras}
     topics = [JOINT_TOPIC, ARM_TOPIC, GRIPPER_TOPIC, INSTRUCTION_TOPIC, STATUS_TOPIC, OBJECTS_TOPIC, *image_topics]
-    rec = _Recording(files, image_ns={c: [] for c in cameras})
+    rec = _Recording(files, image_ns={c: [] for c in cameras}, image_stamp={c: [] for c in cameras})
     classes: dict[str, type] = {}
     for item in iter_messages(files, topics):
         t = item.log_time_ns * 1e-9
         rec.t_last = t
         if item.topic in image_topics:
             rec.image_ns[image_topics[item.topic]].append(item.log_time_ns)
+            rec.image_stamp[image_topics[item.topic]].append(_cdr_header_stamp(item.data))
             continue
         msg = deserialize_message(item.data, classes.setdefault(item.type, _msg_class(item.type)))
         if item.topic == JOINT_TOPIC:
@@ -206,9 +218,10 @@ def node_parameters(files, overrides: dict[str, Any]) -> tuple[dict[str, Any], s
     import yaml
 
     from causeway_core.paths import config_file
-    from causeway_ros.policy_node import PARAMETERS
+    from causeway_core.safety import SafetyConfig
+    from causeway_ros.policy_node import parameter_defaults_and_bounds
 
-    params = {name: default for name, default, _ in PARAMETERS}
+    params, _bounds = parameter_defaults_and_bounds(SafetyConfig.load())
     from_file = yaml.safe_load(config_file("policy_node.yaml").read_text())["policy_node"]["ros__parameters"]
     params.update({k: v for k, v in from_file.items() if k in params})
     run = read_run_metadata(files).get("causeway_run", {})
@@ -310,8 +323,9 @@ class _OfflineNode:
         frames = {}
         for cam in self.cameras:
             k = self._before(self.image_t[cam], t, inclusive=frames_at_t)
-            if k is None or t - self.image_t[cam][k] > self.stale_image_s:
-                stale = stale or "stale_images"
+            if (k is None or t - self.image_t[cam][k] > self.stale_image_s
+                    or abs(t - rec.image_stamp[cam][k]) > self.stale_image_s):
+                stale = stale or "stale_images"  # received, or stamped, too long ago (PolicyNode._snapshot)
             if images and k is not None:
                 frames[cam] = rec.image(cam, k)
         if stale is not None:

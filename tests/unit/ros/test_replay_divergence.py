@@ -134,3 +134,19 @@ def test_report_passes_at_most_five_percent_of_diverging_commands():
     grip = _report([0.0] * 10, grip=[0.0] * 9 + [0.2])  # 1 of 10
     assert grip.gripper_diverging == 1 and not grip.passed and "gripper" in grip.failures[0]
     assert grip.joint_error_rad["max"] == 0.0 and grip.gripper_error["max"] == pytest.approx(0.2)
+
+
+def test_image_header_stamp_is_read_from_the_serialised_bytes_as_rclpy_writes_them():
+    """The offline node judges camera frames by their header stamp as the live node does, without
+    deserialising the pixels: the stamp read from the CDR bytes is rclpy's own."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Image
+
+    from causeway_ros.bag.redecode import _cdr_header_stamp
+
+    for sec, nanosec in ((0, 0), (12, 500_000_000), (1_766_400_000, 999_999_999)):
+        img = Image(height=2, width=3, encoding="rgb8", step=9, data=bytes(range(18)))
+        img.header.stamp.sec, img.header.stamp.nanosec = sec, nanosec
+        data = serialize_message(img)
+        assert _cdr_header_stamp(data) == pytest.approx(sec + 1e-9 * nanosec, abs=1e-9)
+        assert deserialize_message(data, Image).header.stamp.sec == sec
