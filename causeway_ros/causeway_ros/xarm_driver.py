@@ -50,7 +50,6 @@ from typing import Any
 import rclpy
 import yaml
 from rclpy.exceptions import ParameterException
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -58,6 +57,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from causeway_ros.parameters import read_only_descriptor
 from causeway_ros.xarm_driver_core import (
     ARM_JOINTS,
     GRIPPER_JOINT,
@@ -111,15 +111,6 @@ BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
-def descriptor(name: str, default, text: str) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    if name in BOUNDS:
-        lo, hi = BOUNDS[name]
-        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-        d.additional_constraints = f"{lo} <= {name} <= {hi}"
-    return d
-
-
 def yaml_defaults(path=None) -> dict[str, Any]:
     """The ``xarm_driver.ros__parameters`` mapping of hardware_config/config/xarm_driver.yaml."""
     from causeway_core.paths import config_file
@@ -162,7 +153,7 @@ class XArmDriverNode(LifecycleNode):
         self.lifecycle_state = "unconfigured"
         defaults = yaml_defaults()
         for name, text in PARAMETER_DESCRIPTIONS.items():
-            self.declare_parameter(name, defaults[name], descriptor(name, defaults[name], text))
+            self.declare_parameter(name, defaults[name], read_only_descriptor(name, defaults[name], text, BOUNDS))
         p = lambda n: self.get_parameter(n).value  # noqa: E731
         self.config = XArmDriverConfig(
             robot_ip=str(p("robot_ip")),

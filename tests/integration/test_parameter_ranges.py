@@ -25,6 +25,7 @@ def _exe(package: str, name: str) -> Path:
 @pytest.mark.parametrize("package, exe, param, value, says", [
     ("causeway_ros", "policy_node", "control_rate_hz", "0.0", "out of range"),
     ("causeway_ros", "policy_node", "stale_joint_states_ms", "1e9", "out of range"),
+    ("causeway_ros", "policy_node", "stale_images_ms", "600.0", "out of range"),  # looser than safety.yaml's 0.5 s
     ("causeway_ros", "policy_node", "n_action_steps", "-1", "out of range"),
     ("causeway_ros", "policy_node", "method", "yolo", "method must be one of ['causeway', 'bare']"),
     ("sim_bridge", "sim_node", "joint_state_rate_hz", "0.0", "out of range"),

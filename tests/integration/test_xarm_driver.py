@@ -109,6 +109,13 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.01)
 
+        def spin_until(settled, timeout: float = 5.0) -> None:
+            """Spin until ``settled()`` (a check on the latest state) or ``timeout``: where a test
+            waits for motion to end, not for a time to pass (a loaded machine delivers late)."""
+            end = time.monotonic() + timeout
+            while time.monotonic() < end and not settled():
+                executor.spin_once(timeout_sec=0.01)
+
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline and not (
             states and arm_pub.get_subscription_count() and grip_pub.get_subscription_count()
@@ -157,7 +164,8 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         arm_pub.publish(_trajectory(ARM, [(p1, 0.5), (p2, 1.0)]))
         spin(0.6)
         mid_a = states[-1]  # moving: measured joints and their velocity
-        spin(0.9)
+        spin_until(lambda: np.abs(np.array(states[-1][1].position[:6]) - p2).max() < 1e-4
+                   and np.abs(states[-1][1].velocity[:6]).max() < 0.01)
         np.testing.assert_allclose(states[-1][1].position[:6], p2, atol=1e-4)  # settled (30 ms lag)
         assert len(mid_a[1].velocity) == 7 and 0.1 < abs(mid_a[1].velocity[0]) < 0.3, list(mid_a[1].velocity)
         assert np.abs(states[-1][1].velocity[:6]).max() < 0.01
@@ -165,7 +173,7 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         # --- B: gripper closes (drive_joint 0.85 → 0 pulses)
         marks["B"] = time.monotonic()
         grip_pub.publish(_trajectory(["drive_joint"], [([0.85], 0.3)]))
-        spin(1.2)
+        spin_until(lambda: abs(states[-1][1].position[6] - 0.85) < 0.01)
         assert states[-1][1].position[6] == pytest.approx(0.85, abs=0.01)
 
         # --- C: an empty trajectory is rejected mid-motion (Jazzy's JTC discards it: the arm goes on);
@@ -231,7 +239,7 @@ def test_xarm_driver_against_recording_double(ros_env, tmp_path):
         spin(0.3)
         q_f2 = np.array(states[-1][1].position[:6])
         arm_pub.publish(_trajectory(ARM, [(q_f2 + np.r_[0.05, 0, 0, 0, 0, 0], 0.5)]))
-        spin(1.0)
+        spin_until(lambda: abs(states[-1][1].position[0] - q_f2[0] - 0.05) < 1e-3)
         assert states[-1][1].position[0] - q_f2[0] == pytest.approx(0.05, abs=1e-3)
 
         # --- H: a stalled arm is a tracking fault, latched the same way
