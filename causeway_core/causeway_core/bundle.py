@@ -137,11 +137,12 @@ def with_measured_tolerances(path: str | Path, basin_config: BasinConfig) -> tup
     return dataclasses.replace(basin_config, tolerances=measured[0]), measured[1]
 
 
-def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str,
+def write_bundle_extras(path: str | Path, dataset: str | Path | Sequence[str | Path], gain_profile: str,
                         tasks: Sequence[str] | None = None, scene: str | Path | None = None,
                         scene_overrides: str | Path | None = None) -> ReentryLibrary:
     """Turn a LeRobot checkpoint folder into a policy bundle: T* and S_B(g) from ``dataset`` (the
-    demonstrations the policy learned from) into ``reentry/``, and ``causeway.yaml``.
+    demonstrations the policy learned from; several datasets — one per recording session — are read
+    in order as one set of demonstrations) into ``reentry/``, and ``causeway.yaml``.
 
     With ``tasks``, only those tasks' T* and S_B(g) are (re)made from ``dataset``; the bundle's
     other tasks keep theirs (for a policy whose demonstrations of one task were replaced by others,
@@ -158,12 +159,13 @@ def write_bundle_extras(path: str | Path, dataset: str | Path, gain_profile: str
     load_gain_profile(gain_profile)  # the profile exists
     library = load_task_library()
     basin_config = load_basin_config()
-    demos = load_demonstrations(dataset, library, scene=scene, overrides=scene_overrides)
+    datasets = [dataset] if isinstance(dataset, (str, Path)) else list(dataset)
+    demos = [d for root in datasets for d in load_demonstrations(root, library, scene=scene, overrides=scene_overrides)]
     kept: dict = {}
     if tasks is not None:
         demonstrated = {d.task for d in demos}
         problems = [f"unknown task {t!r}" for t in tasks if t not in library] + \
-            [f"no episodes of {t!r} in {dataset}" for t in tasks if t in library and t not in demonstrated]
+            [f"no episodes of {t!r} in {', '.join(map(str, datasets))}" for t in tasks if t in library and t not in demonstrated]
         if problems:
             raise ValueError("tasks: " + "; ".join(problems))
         kept_basins = ReentryLibrary.load_basins(path / "reentry", library, basin_config)  # raises if none
@@ -215,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(prog="causeway bundle", description=write_bundle_extras.__doc__.split("\n")[0])
     parser.add_argument("checkpoint", type=Path, help="LeRobot checkpoint folder (save_pretrained output)")
-    parser.add_argument("--dataset", type=Path, help="LeRobotDataset the policy was trained on")
+    parser.add_argument("--dataset", type=Path, nargs="+", help="LeRobotDataset(s) the policy was trained on "
+                        "(several: read in order as one set of demonstrations)")
     parser.add_argument("--gain-profile", help="profile name in hardware_config/config/gains.yaml")
     parser.add_argument("--tasks", help="comma-separated task names: re-make only these tasks' T* and S_B(g) "
                         "from DATASET, keep the bundle's others")
@@ -230,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.scene_overrides is not None and args.scene is None:
         parser.error("--scene-overrides needs --scene")
+    if args.scene_overrides is not None and len(args.dataset or ()) > 1:
+        parser.error("--scene-overrides names episodes of one dataset: give one --dataset")
     if args.retarget and args.scene is not None:
         parser.error("--scene goes with --dataset, not --retarget")
     if args.retarget == bool(args.dataset or args.gain_profile or args.tasks):

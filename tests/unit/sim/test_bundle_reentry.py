@@ -67,6 +67,24 @@ def test_bundle_tasks_remakes_only_the_named_task(tmp_path, one_corn_demo):
     assert set(reentry) == set(before) and reentry["corn"].targets.targets["open"].n_demonstrations == 3
 
 
+def test_bundle_reads_several_datasets_as_one_set_of_demonstrations(tmp_path, one_corn_demo):
+    """--dataset A B: the demonstrations of both recording sessions, in order (here the same three
+    corn demos twice: six, each T* still one of them); --scene-overrides, which names one
+    dataset's episodes, is refused with several."""
+    from causeway_core.bundle import main
+
+    bundle = tmp_path / "parallel"
+    shutil.copytree(REPO_ROOT / "checkpoints" / "sim" / "parallel", bundle)
+    assert main([str(bundle), "--dataset", str(one_corn_demo), str(one_corn_demo), "--gain-profile", "parallel",
+                 "--tasks", "corn"]) == 0
+    after = yaml.safe_load((bundle / "reentry" / "targets.yaml").read_text())
+    assert {p: t["n_demonstrations"] for p, t in after["corn"]["targets"].items()} == {"open": 6, "closed": 6}
+    assert all(0 <= t["source"][0] < 6 for t in after["corn"]["targets"].values())
+    with pytest.raises(SystemExit):
+        main([str(bundle), "--dataset", str(one_corn_demo), str(one_corn_demo), "--gain-profile", "parallel",
+              "--scene", "x.yaml", "--scene-overrides", "y.yaml"])
+
+
 def test_bundle_tasks_refuses_a_task_the_dataset_lacks_and_changes_nothing(tmp_path, one_corn_demo):
     from causeway_core.bundle import main
 
