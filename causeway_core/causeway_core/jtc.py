@@ -2,7 +2,7 @@
 
 What ``<controller>/joint_trajectory`` accepts on the real xArm stack (xarm_ros2 + ros2_control),
 so the sim follower (``sim_bridge.trajectory``) and the own driver (``causeway_ros.xarm_driver_core``)
-accept and reject exactly the same messages (issue 27). A rejected message changes nothing: the
+accept and reject exactly the same messages. A rejected message changes nothing: the
 motion in progress continues to its end, as JTC does. Rules, in JTC's order:
 
 * all of the controller's joints, no more, no fewer (``allow_partial_joints_goal`` defaults to

@@ -1,5 +1,5 @@
 """``ros2 run causeway_ros xarm_driver``: the xArm 6 + xArm Gripper over xarm-python-sdk, for robots
-without xarm_ros2 (DESIGN.md §4; issue 7).
+without xarm_ros2 (DESIGN.md §4).
 
 It consumes the topics xarm_ros2's ros2_control controllers would —
 ``/xarm6_traj_controller/joint_trajectory`` (joint1…joint6, rad) and

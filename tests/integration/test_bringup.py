@@ -1,4 +1,4 @@
-"""``causeway bringup`` (issue 27): ``--sim`` without ``--instruction`` or ``--policy`` starts a
+"""``causeway bringup``: ``--sim`` without ``--instruction`` or ``--policy`` starts a
 stack that stays up — the policy node on the committed sim head, waiting for an instruction
 (before, ``-p initial_instruction:=`` killed it: rcl cannot parse an empty value)."""
 

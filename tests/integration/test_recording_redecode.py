@@ -471,7 +471,7 @@ def test_replay_into_a_fresh_node_reproduces_the_recorded_commands(session, tmp_
     most_skipped = max(deserialize_message(m.data, Status).skipped_actions
                        for m in iter_messages(files, ["/causeway/status"]))
     # On the bag's clock (replay --clock): the recorded joint states are stamped when they were
-    # measured, and a node on the wall clock rightly holds on them as stale (issue 27).
+    # measured, and a node on the wall clock rightly holds on them as stale.
     node = _start_node(bundle, env, tmp_path / "fresh_node.log", "-p", "use_sim_time:=true")
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_HOME", "ROS_LOG_DIR"):
         monkeypatch.setenv(key, env[key])

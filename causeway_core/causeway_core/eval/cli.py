@@ -11,7 +11,7 @@
 ``--suite full`` = the from-scratch trials of every task + every ordered pair × the timings of
 eval.yaml × initial states × rollouts × every method of eval.yaml (bare, cpg, caa, action,
 causeway and the references placement, servo_single, servo_wrist_first): all that the islands
-table (issue 6) and Table I (issue 9) of ``causeway report`` need for one head. With the
+table and Table I of ``causeway report`` need for one head. With the
 defaults (4 tasks, 12 pairs, 3 timings, 8 states, 3 rollouts, 8 methods) that is 96 + 6,912 =
 7,008 trials. Several heads go into one results file with different ``--label``s.
 

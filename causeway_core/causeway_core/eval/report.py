@@ -4,7 +4,7 @@ Every cell prints its 95 % Wilson interval and n; a cell without trials prints "
 
 From-scratch success (ρ_B, Sec. III-A): rows = policies, columns = tasks (``scratch`` trials).
 
-Islands (issue 6; ρ_{A→B} of Eq. 1 with the bare switch, Sec. V-A): per policy, rows = every
+Islands (ρ_{A→B} of Eq. 1 with the bare switch, Sec. V-A): per policy, rows = every
 ordered pair A→B of the task library, columns = bare-switch success at Step 30 / Step 60 / After,
 the fraction of "After" trials in which A had completed (else the switch came at the source
 horizon), and ρ_B from scratch next to it. A task island shows as a low switch rate beside a

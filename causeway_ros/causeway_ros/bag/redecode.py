@@ -195,7 +195,7 @@ HOLD_LOOKBACK_S = 2.0  # a hold goes to a joint state the node received this rec
 
 
 def is_hold(msg, rec: _Recording) -> bool:
-    """The node's hold: an empty trajectory (bags before issue 27) or one point at joints measured
+    """The node's hold: an empty trajectory (bags recorded before holds became one point) or one point at joints measured
     just before (``ros_conversions.hold_trajectory``: the node's newest /joint_states, equal to
     round-off; which sample it had the bag cannot say, so any of the last ``HOLD_LOOKBACK_S``)."""
     if not msg.points:

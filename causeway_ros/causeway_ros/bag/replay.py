@@ -1,6 +1,6 @@
-"""``causeway replay BAG``: republish a bag's topics over DDS with their original timing (issue 8).
+"""``causeway replay BAG``: republish a bag's topics over DDS with their original timing.
 
-Replay never moves a live arm by default (issue 27, DESIGN.md §4). Topics fall in roles
+Replay never moves a live arm by default (DESIGN.md §4). Topics fall in roles
 (:func:`topic_role`):
 
 * ``sensor`` — cameras, ``camera_info``, ``/causeway/objects``: the only topics republished when
