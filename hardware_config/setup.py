@@ -1,4 +1,4 @@
-"""ament_python data package: installs config/ and urdf/ under share/hardware_config."""
+"""ament_python data package: installs config/, urdf/ and security/ under share/hardware_config."""
 
 from pathlib import Path
 
@@ -27,6 +27,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         *tree("config"),
         *tree("urdf"),
+        *tree("security"),
     ],
     zip_safe=True,
     description="Causeway hardware configuration (data only).",

@@ -24,7 +24,9 @@ def instruct(argv: list[str]) -> int:
     from causeway_ros.policy_node import COMMAND_QOS, INSTRUCTION_QOS
     from causeway_ros.status_monitor import format_status
 
-    rclpy.init()
+    from causeway_ros.security import operator_init_args
+
+    rclpy.init(args=operator_init_args())
     node = rclpy.create_node("causeway_instruct")
     echoes: list[Status] = []
     node.create_subscription(
@@ -83,7 +85,9 @@ def arm(argv: list[str]) -> int:
 
     from causeway_ros.xarm_driver import DIAGNOSTIC_NAME, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC
 
-    rclpy.init()
+    from causeway_ros.security import operator_init_args
+
+    rclpy.init(args=operator_init_args())
     node = rclpy.create_node("causeway_arm")
     diagnostics: list = []
 

@@ -25,9 +25,12 @@ def executable(package: str, name: str) -> Path:
     return path
 
 
-def ros_args(params: dict[str, object], params_file: Path | None = None) -> list[str]:
-    """``--ros-args [--params-file F] -p k:=v ...`` (overrides after the file, as in launch)."""
+def ros_args(params: dict[str, object], params_file: Path | None = None, enclave: str | None = None) -> list[str]:
+    """``--ros-args [--enclave E] [--params-file F] -p k:=v ...`` (overrides after the file, as in
+    launch; the enclave is the node's SROS2 identity, ignored unless ROS_SECURITY_ENABLE=true)."""
     args: list[str] = ["--ros-args"]
+    if enclave is not None:
+        args += ["--enclave", enclave]
     if params_file is not None:
         args += ["--params-file", str(params_file)]
     for key, value in params.items():
@@ -78,7 +81,9 @@ class NodeProcess:
 
 def node(package: str, exe: str, params: dict[str, object], log_dir: Path, env=None,
          params_file: Path | None = None, cli_args: list[str] | None = None) -> NodeProcess:
-    argv = [str(executable(package, exe)), *(cli_args or []), *ros_args(params, params_file)]
+    from causeway_ros.security import ENCLAVES
+
+    argv = [str(executable(package, exe)), *(cli_args or []), *ros_args(params, params_file, ENCLAVES.get(exe))]
     return NodeProcess(exe, argv, log_dir / f"{exe}.log", env=dict(env or os.environ))
 
 

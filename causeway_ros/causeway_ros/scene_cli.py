@@ -43,7 +43,9 @@ def measured_joints(samples: int, timeout: float) -> list[np.ndarray]:
         if np.all(np.isfinite(q)):
             got.append(np.asarray(q, dtype=float))
 
-    rclpy.init()
+    from causeway_ros.security import operator_init_args
+
+    rclpy.init(args=operator_init_args())
     node = rclpy.create_node("causeway_scene_teach")
     try:
         node.create_subscription(JointState, "/joint_states", on_joint_state, qos_profile_sensor_data)

@@ -52,11 +52,12 @@ class StatusMonitor(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = rclpy.utilities.remove_ros_args(sys.argv if argv is None else ["status_monitor", *argv])
+    full = sys.argv if argv is None else ["status_monitor", *argv]
+    argv = rclpy.utilities.remove_ros_args(full)
     parser = argparse.ArgumentParser(prog="status_monitor", description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=None, help="exit after this many messages")
     args = parser.parse_args(argv[1:])
-    rclpy.init()
+    rclpy.init(args=full)  # --ros-args (the enclave, remappings) apply
     node = StatusMonitor(args.count)
     try:
         while rclpy.ok() and not node.done:

@@ -10,6 +10,10 @@ objects:=scene (default) starts scene_publisher, which publishes the calibrated 
 /causeway/objects (default hardware_config/config/scene.yaml; `causeway scene teach OBJECT`
 updates it); objects:=none starts nothing for them (another node publishes /causeway/objects).
 
+Each node runs under its SROS2 enclave (/causeway/<executable>, causeway_ros/security.py): with
+ROS_SECURITY_ENABLE=true and the keystore of scripts/make_keystore.sh, a node may use only what
+hardware_config/security/policy.xml grants it.
+
 Parameters come from hardware_config/config/*.yaml, the same files `causeway bringup` passes.
 Untested in the build environment (no ROS launch tools there); `causeway bringup` starts the same
 executables with the same parameter files.
@@ -38,19 +42,23 @@ def generate_launch_description():
                               description="scene file scene_publisher publishes (objects:=scene)"),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",
+            ros_arguments=["--enclave", "/causeway/policy_node"],
             parameters=[str(config / "policy_node.yaml"), {"policy": policy}],
         ),
         Node(
             package="causeway_ros", executable="xarm_driver", output="screen",
+            ros_arguments=["--enclave", "/causeway/xarm_driver"],
             parameters=[str(config / "xarm_driver.yaml")],
             condition=IfCondition(LaunchConfiguration("driver")),
         ),
         Node(
             package="causeway_ros", executable="recorder", output="screen",
+            ros_arguments=["--enclave", "/causeway/recorder"],
             condition=IfCondition(LaunchConfiguration("record")),
         ),
         Node(
             package="causeway_ros", executable="scene_publisher", output="screen",
+            ros_arguments=["--enclave", "/causeway/scene_publisher"],
             parameters=[{"scene_file": LaunchConfiguration("scene_file")}],
             condition=IfCondition(EqualsSubstitution(LaunchConfiguration("objects"), "scene")),
         ),

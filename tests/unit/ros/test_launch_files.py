@@ -128,3 +128,17 @@ def test_sim_launch_can_run_the_scene_publisher_in_place_of_the_ground_truth(mon
     pub = nodes["scene_publisher"]
     assert pub["condition"].args == (subs.EqualsSubstitution(lc("objects"), "scene"),)
     assert pub["parameters"] == [{"scene_file": lc("scene_file"), "use_sim_time": True}]
+
+
+def test_robot_launch_runs_each_node_under_its_sros2_enclave(monkeypatch):
+    """The enclave a node's keystore entry is made for (security.ENCLAVES, policy.xml), the same
+    one ``causeway bringup`` passes."""
+    from causeway_ros.processes import ros_args
+    from causeway_ros.security import ENCLAVES, load_policy
+
+    _, _, nodes = _run(LAUNCH / "robot.launch.py", monkeypatch)
+    policy = load_policy()
+    for exe, kw in nodes.items():
+        assert kw["ros_arguments"] == ["--enclave", ENCLAVES[exe]], exe
+        assert ENCLAVES[exe] in policy, f"{exe}'s enclave has no grants in policy.xml"
+    assert ros_args({}, enclave=ENCLAVES["policy_node"])[:3] == ["--ros-args", "--enclave", "/causeway/policy_node"]
