@@ -52,6 +52,7 @@ from causeway_msgs.msg import ObjectPoses, Status
 from causeway_core.observation import RobotObservation
 from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
 from causeway_ros import ros_conversions as conv
+from causeway_ros.gripper_command import INTERFACES, ActionGripper, TrajectoryGripper
 from causeway_ros.parameters import read_only_descriptor
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -82,6 +83,14 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("unknown_instruction", "hold", "hold: an instruction naming no task of the library holds the arm until a "
                                     "known one comes (the robot); bare: run the bare policy on it (the sim's "
                                     "islands study)"),
+    ("gripper_interface", "trajectory", "trajectory: JointTrajectory on /xarm_gripper_traj_controller/joint_trajectory "
+                                        "(the sim, the own xarm_driver); action: control_msgs/GripperCommand on "
+                                        "gripper_action (UFACTORY's xarm_ros2, whose gripper trajectory controller "
+                                        "is a fake)"),
+    ("gripper_action", "/xarm_gripper/gripper_action", "GripperCommand action server (gripper_interface action)"),
+    ("gripper_max_effort", 10.0, "GripperCommand goal max_effort (gripper_interface action)"),
+    ("gripper_deadband_rad", 0.05, "a new GripperCommand goal only when the drive_joint target moves this far "
+                                   "(gripper_interface action; the server runs every goal to its end)"),
 )
 # Accepted ranges (inclusive), checked by rclpy when the parameter is declared: a value outside
 # stops the node at start with the parameter's name and range.
@@ -89,6 +98,8 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "control_rate_hz": (1.0, 100.0),
     "n_action_steps": (0, 1000),
     "status_rate_hz": (0.1, 50.0),
+    "gripper_max_effort": (0.0, 1000.0),
+    "gripper_deadband_rad": (0.001, 0.85),
     "noise_seed": (0, 2**31 - 1),
 }
 # The stale watchdogs: safety.yaml's thresholds are their defaults and their upper bounds (a
@@ -153,6 +164,9 @@ class PolicyNode(Node):
             raise ValueError(f"parameter unknown_instruction must be one of {list(UNKNOWN_INSTRUCTION)}, "
                              f"got {p('unknown_instruction')!r}")
         self.hold_unknown = p("unknown_instruction") == "hold"
+        if p("gripper_interface") not in INTERFACES:
+            raise ValueError(f"parameter gripper_interface must be one of {list(INTERFACES)}, "
+                             f"got {p('gripper_interface')!r}")
         self.dt = 1.0 / float(p("control_rate_hz"))
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
@@ -195,9 +209,9 @@ class PolicyNode(Node):
         self.create_subscription(String, "/causeway/instruction", self._on_instruction, INSTRUCTION_QOS)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, COMMAND_QOS)
         self.arm_pub = self.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", COMMAND_QOS)
-        self.gripper_pub = self.create_publisher(
-            JointTrajectory, "/xarm_gripper_traj_controller/joint_trajectory", COMMAND_QOS
-        )
+        self.gripper = (TrajectoryGripper(self, COMMAND_QOS, self.dt) if p("gripper_interface") == "trajectory" else
+                        ActionGripper(self, str(p("gripper_action")), float(p("gripper_max_effort")),
+                                      float(p("gripper_deadband_rad"))))
         self.status_pub = self.create_publisher(Status, "/causeway/status", COMMAND_QOS)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/resume", self._on_resume)
@@ -418,7 +432,7 @@ class PolicyNode(Node):
             return
         self._holding_reason = None
         self.arm_pub.publish(conv.arm_trajectory(verdict.command, self.dt))
-        self.gripper_pub.publish(conv.gripper_trajectory(closure, self.dt))
+        self.gripper.send(closure)
         if cursor.first_command_latency is None:
             cursor.first_command_latency = self._now() - cursor.plan.obs_stamp
 
@@ -532,6 +546,8 @@ class PolicyNode(Node):
         self.status_pub.publish(msg)
 
     def destroy_node(self):
+        if isinstance(self.gripper, ActionGripper):
+            self.get_logger().info(f"gripper goals on {self.gripper.action_name}: {self.gripper.counts}")
         self._shutdown.set()  # the inference thread must be out of rclpy before the node goes
         if self._inference.is_alive():
             self._inference.join(timeout=10.0)

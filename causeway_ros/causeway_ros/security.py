@@ -12,7 +12,7 @@ security plugins), so the same command lines run everywhere.
 
 The policy file format is SROS2's (policy.xsd, version 0.2.0): ``<enclaves><enclave path>
 <profiles><profile ns node>`` with ``<topics publish|subscribe="ALLOW">`` and
-``<services reply|request="ALLOW">``; names here are fully qualified. The integration test
+``<services reply|request="ALLOW">`` and ``<actions call="ALLOW">``; names here are fully qualified. The integration test
 ``tests/integration/test_security_policy.py`` checks it against the graph the nodes create.
 """
 
@@ -35,6 +35,9 @@ ENCLAVES: dict[str, str] = {
     "operator": "/causeway/operator",  # causeway instruct / arm / scene teach
 }
 KINDS = ("publish", "subscribe", "reply", "request")
+# what an action client is made of on the graph (SROS2's permissions template: <actions call>)
+ACTION_SERVICES = ("send_goal", "cancel_goal", "get_result")
+ACTION_TOPICS = ("feedback", "status")
 
 
 def policy_file() -> Path:
@@ -109,13 +112,20 @@ def load_policy(path: str | Path | None = None) -> dict[str, dict[str, Grants]]:
                     raise PolicyError(f"{path}: enclave {epath}: <profile> needs ns and node")
                 grants = nodes.setdefault(_qualified(name, ns, ""), Grants())
                 for group in profile:
-                    entries = {"topics": "topic", "services": "service"}.get(group.tag)
+                    entries = {"topics": "topic", "services": "service", "actions": "action"}.get(group.tag)
                     if entries is None:
-                        raise PolicyError(f"{path}: enclave {epath}: <{group.tag}> is not used by this stack")
+                        raise PolicyError(f"{path}: enclave {epath}: <{group.tag}> is not an SROS2 grant")
                     for kind, value in group.attrib.items():
-                        if kind not in KINDS or value != "ALLOW":
+                        allowed = ("call",) if group.tag == "actions" else KINDS
+                        if kind not in allowed or value != "ALLOW":
                             raise PolicyError(f"{path}: enclave {epath}: {group.tag} {kind}={value!r} (only ALLOW "
-                                              "grants: everything else is denied by default)")
-                        getattr(grants, kind).update(_qualified(e.text or "", ns, name) for e in group.findall(entries))
+                                              f"grants of {allowed}: everything else is denied by default)")
+                        names = [_qualified(e.text or "", ns, name) for e in group.findall(entries)]
+                        if group.tag == "actions":  # an action client is these services and topics
+                            for action in names:
+                                grants.request.update(f"{action}/_action/{s}" for s in ACTION_SERVICES)
+                                grants.subscribe.update(f"{action}/_action/{t}" for t in ACTION_TOPICS)
+                        else:
+                            getattr(grants, kind).update(names)
         out[epath] = nodes
     return out

@@ -15,3 +15,7 @@ policy_node:
     status_rate_hz: 2.0
     noise_seed: 0               # decoding noise of chunk n after an instruction: chunk_seed(noise_seed, n)
     unknown_instruction: hold   # hold | bare: an instruction naming no task holds the arm (the sim passes bare)
+    gripper_interface: trajectory                 # trajectory (sim, own xarm_driver) | action (xarm_ros2's GripperCommand)
+    gripper_action: /xarm_gripper/gripper_action  # xarm_ros2's server (gripper_interface: action)
+    gripper_max_effort: 10.0
+    gripper_deadband_rad: 0.05                    # a new goal only when the drive_joint target moves this far

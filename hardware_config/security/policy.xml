@@ -38,6 +38,11 @@
             <service>/policy_node/set_parameters_atomically</service>
             <service>/policy_node/stop</service>
           </services>
+          <!-- gripper_interface: action (xarm_ros2); trajectory (the own driver) publishes
+               /xarm_gripper_traj_controller/joint_trajectory above instead -->
+          <actions call="ALLOW">
+            <action>/xarm_gripper/gripper_action</action>
+          </actions>
         </profile>
       </profiles>
     </enclave>

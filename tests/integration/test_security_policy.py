@@ -1,7 +1,8 @@
 """SROS2: hardware_config/security/policy.xml against the graph the robot-side stack creates.
 
 The robot's processes are started as on the robot PC (``causeway bringup`` without ``--sim``:
-policy_node, scene_publisher, recorder; the own xarm_driver on the SDK double; status_monitor;
+policy_node — its gripper on xarm_ros2's GripperCommand action —, scene_publisher, recorder; the own
+xarm_driver on the SDK double; status_monitor;
 the operator verbs ``causeway instruct`` and ``causeway arm``), each under its enclave, over real
 DDS. A probe reads every node's publishers, subscriptions, services and clients from the ROS graph;
 the policy must grant each node exactly those (nothing missing: the node would be denied on the
@@ -60,6 +61,10 @@ def _enclaves(node) -> dict[str, str]:
 STACK = {"policy_node": "policy_node", "scene_publisher": "scene_publisher", "causeway_recorder": "recorder",
          "xarm_driver": "xarm_driver", "causeway_status_monitor": "status_monitor"}
 OPERATORS = ["causeway_instruct", "causeway_arm", "causeway_scene_teach"]
+# Granted for the other configuration of a node than the one this test runs: policy_node with the
+# own driver (gripper_interface:=trajectory) publishes the gripper's JTC topic instead of calling
+# xarm_ros2's GripperCommand action.
+ALTERNATIVES = {("policy_node", "publish", "/xarm_gripper_traj_controller/joint_trajectory")}
 
 
 def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
@@ -73,7 +78,9 @@ def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
     from causeway_ros.security import ENCLAVES
 
     env = dict(ros_env, PYTHONPATH=f"{REPO / 'tests'}{os.pathsep}{ros_env.get('PYTHONPATH', '')}")
-    spec = StackSpec(policy=dev_bundle, run_dir=tmp_path / "run", sim=False)
+    # the gripper as on an arm under xarm_ros2 (its GripperCommand action; ALTERNATIVES)
+    spec = StackSpec(policy=dev_bundle, run_dir=tmp_path / "run", sim=False,
+                     extra_policy_params={"gripper_interface": "action"})
     procs = spec.nodes(env)
     procs.append(node_process("causeway_ros", "xarm_driver",
                               {"robot_ip": "192.0.2.10", "api_factory": "causeway_ros.xarm_api_double:RecordingXArmAPI"},
@@ -137,7 +144,7 @@ def test_the_policy_grants_each_node_exactly_what_it_uses(dev_bundle, ros_env, t
             granted = getattr(grants, kind)
             for missing in sorted(uses[kind] - granted):
                 problems.append(f"/{name} {kind} {missing}: used, not granted")
-            for extra in sorted(granted - uses[kind]):
+            for extra in sorted(granted - uses[kind] - {n for node, k, n in ALTERNATIVES if (node, k) == (name, kind)}):
                 problems.append(f"/{name} {kind} {extra}: granted, not used")
     profiled = {n for nodes in policy.values() for n in nodes}
     for extra in sorted(profiled - {f"/{n}" for n in graph}):
