@@ -172,6 +172,38 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
     assert code == 0, log.read_text()[-3000:]
 
 
+def test_malformed_sensor_messages_are_refused_counted_and_held_on(dev_bundle, ros_env, tmp_path):
+    """A JointState with a NaN, a missing joint or too few positions, an image too short for its
+    size or in an encoding the policy cannot read: each refused (counted under its cause), never
+    used; the last good message goes stale and the arm holds; good messages resume motion."""
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log)
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 5, 120), log.read_text()
+        for source, kind, cause in (("joints", "nan", "non_finite"), ("joints", "names", "non_finite"),
+                                    ("joints", "lengths", "non_finite"), ("images", "size", "stale_images"),
+                                    ("images", "encoding", "stale_images")):
+            before = robot.rejections().get(cause, 0)
+            robot.corrupt[source] = kind
+            t_bad = time.monotonic()
+            robot.spin_for(1.5)
+            assert robot.rejections().get(cause, 0) > before, (kind, robot.rejections())
+            holds = robot.holds(t_bad)
+            assert holds, f"{kind}: no hold while only malformed {source} arrive"
+            assert not robot.moves(holds[0][0] + 0.05), f"{kind}: motion after the hold"
+            robot.corrupt[source] = None
+            t = time.monotonic()
+            assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), f"{kind}: did not resume"
+        assert proc.poll() is None, log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
 def test_unknown_instruction_runs_bare_when_asked(dev_bundle, ros_env, tmp_path):
     """unknown_instruction:=bare (the sim, the islands study): unknown text runs the bare policy."""
     log = tmp_path / "policy_node.log"

@@ -34,6 +34,10 @@ class FakeRobot:
         self.publish = {"joints": True, "front": True, "wrist": True, "objects": True}
         self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
         self.image_stamp_offset_s = 0.0  # < 0: camera frames stamped that far in the past (frames delivered late)
+        # malformed messages in place of the good ones: joints "nan" | "names" (joint3 missing) |
+        # "lengths" (fewer positions than names); images "size" (data shorter than height*step) |
+        # "encoding" (mono16)
+        self.corrupt: dict[str, str | None] = {"joints": None, "images": None}
         self.arm_cmds: list[tuple[float, object]] = []
         self.arm_q: list[np.ndarray] = []  # self.q at each command's receipt
         self.statuses: list = []
@@ -64,6 +68,14 @@ class FakeRobot:
 
                 js.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.joint_stamp_offset_s)).to_msg()
             js.position = [float(x) for x in self.q] + [0.0]
+            bad = self.corrupt["joints"]
+            if bad == "nan":
+                js.position[2] = float("nan")
+            elif bad == "names":
+                js.name = [n for n in js.name if n != "joint3"]
+                js.position = js.position[:2] + js.position[3:]
+            elif bad == "lengths":
+                js.position = js.position[:5]
             self.joint_pub.publish(js)
         self._k += 1
         if self._k % 5:
@@ -77,6 +89,10 @@ class FakeRobot:
 
                     img.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.image_stamp_offset_s)).to_msg()
                 img.data = self.image.tobytes()
+                if self.corrupt["images"] == "size":
+                    img.data = self.image[:100].tobytes()
+                elif self.corrupt["images"] == "encoding":
+                    img.encoding = "mono16"
                 pub.publish(img)
         if not self.publish["objects"]:  # e.g. the robot with nothing publishing the object poses
             return
