@@ -21,6 +21,11 @@ profiles:
     approach: 32.0  # α_⊥: ΔJ^⊥ 0.12 rad at 32, below the target: the ladder's largest α
     roll_max: 8.0   # α_r^max: ΔJ^r 0.80 rad at 8 (0.19 at 4)
     gripper: 8.0    # α_g: ΔJ^g 17 at 8 (6.9 at 4, the rule's α)
+  flow_tilt:   # calibration_flow_tilt.json (checkpoints/sim/flow_tilt; the rule's α for every channel)
+    position: 4.0   # α_p: ΔJ^p 0.111 m at 4 (0.057 at 2)
+    approach: 4.0   # α_⊥: ΔJ^⊥ 0.43 rad at 4 (0.21 at 2; 1.48 at flow's 32)
+    roll_max: 4.0   # α_r^max: ΔJ^r 0.34 rad at 4 (0.10 at 2)
+    gripper: 4.0    # α_g: ΔJ^g 6.4 at 4 (2.4 at 2)
   parallel:    # calibration_parallel.json
     position: 16.0  # α_p: ΔJ^p 0.15 m at 16 (0.08 at 8)
     approach: 32.0  # α_⊥: ΔJ^⊥ 0.0455 rad at 32, below the target: the ladder's largest α

@@ -1,1 +1,1 @@
-gain_profile: flow
+gain_profile: flow_tilt
