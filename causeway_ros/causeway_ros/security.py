@@ -11,9 +11,10 @@ laptop on the same network — can neither command the arm nor publish instructi
 security plugins), so the same command lines run everywhere.
 
 The policy file format is SROS2's (policy.xsd, version 0.2.0): ``<enclaves><enclave path>
-<profiles><profile ns node>`` with ``<topics publish|subscribe="ALLOW">`` and
-``<services reply|request="ALLOW">`` and ``<actions call="ALLOW">``; names here are fully qualified. The integration test
-``tests/integration/test_security_policy.py`` checks it against the graph the nodes create.
+<profiles><profile ns node>`` with ``<topics publish|subscribe="ALLOW">``,
+``<services reply|request="ALLOW">`` and ``<actions call="ALLOW">``; names here are fully
+qualified. ``tests/integration/test_security_policy.py`` checks it against the graph the nodes
+create.
 """
 
 from __future__ import annotations
