@@ -26,6 +26,7 @@ setup(
             "recorder = causeway_ros.recorder:main",
             "status_monitor = causeway_ros.status_monitor:main",
             "scene_publisher = causeway_ros.scene_publisher:main",
+            "tag_localizer = causeway_ros.tag_localizer:main",
         ],
     },
 )

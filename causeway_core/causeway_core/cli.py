@@ -51,6 +51,8 @@ VERBS: tuple[Verb, ...] = (
     Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair, info, to-lerobot)", "mcap"),
     Verb("scene", "causeway_ros.scene_cli:main", "the cell's object poses: teach one with the TCP, check the file",
          "causeway_ros (source scripts/env.sh)"),
+    Verb("calibrate", "causeway_ros.calibrate_cli:main", "a camera's pose in link_base from the reference AprilTags",
+         "causeway_ros (source scripts/env.sh)"),
 )
 
 

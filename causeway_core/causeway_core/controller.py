@@ -44,7 +44,7 @@ from causeway_core.geometry import channel_directions
 from causeway_core.observation import CAMERAS, RobotObservation, policy_inputs
 from causeway_core.reentry import ReentryLibrary
 from causeway_core.schedule import EngagementSchedule, Phase, ScheduleStep
-from causeway_core.state import GripperState, gripper_state, object_centric_state
+from causeway_core.state import GripperState, gripper_state, object_centric_state, task_reference
 from causeway_core.tasks import TaskLibrary, TaskSpec
 
 Method = Literal["bare", "causeway"]
@@ -229,6 +229,18 @@ class CausewayController:
             step = switch.schedule.step(p, R, g, obs.object_positions)
             switch.last_step = step
             return step
+
+    def objects_in_use(self, obs: RobotObservation) -> tuple[str, ...]:
+        """The object whose pose the next schedule step steers by: r_B of Eq. 2 from the switch
+        until the schedule hands back (BARE or HANDOFF, Sec. IV-B); none before an instruction
+        with a schedule, and none after the handoff, when the bare policy drives."""
+        with self._lock:
+            switch = self._switch
+            if switch is None or switch.schedule is None:
+                return ()
+            if switch.last_step is not None and switch.last_step.phase in (Phase.BARE, Phase.HANDOFF):
+                return ()
+            return (task_reference(switch.task, self.gripper(obs)),)
 
     def in_entry_basin(self, obs: RobotObservation) -> tuple[bool, tuple[str, ...]]:
         """ξ^B(s) ∈ S_B(g) for the current task, and the failing components (for the status)."""

@@ -14,7 +14,8 @@ the previous accepted command's, or with a velocity the caller passes; after a r
 
 Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
 ``joint_step``, ``joint_velocity``, ``joint_acceleration``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
-``stale_images``, ``missing_objects``, ``stopped``, ``bad_chunk``, ``ik_failed``,
+``stale_images``, ``missing_objects``, ``stale_objects`` (the pose the write steers by was measured
+too long ago), ``stopped``, ``bad_chunk``, ``ik_failed``,
 ``unknown_instruction`` (an instruction naming no task, where the node holds on it),
 ``driver_fault`` (the arm's driver reports a latched fault on /diagnostics).
 """
@@ -42,6 +43,7 @@ CAUSES = (
     "stale_joint_states",
     "stale_images",
     "missing_objects",
+    "stale_objects",
     "stopped",
     "bad_chunk",
     "ik_failed",
@@ -75,12 +77,13 @@ class SafetyConfig:
     max_tcp_step_m: float = 0.04
     stale_joint_states_s: float = 0.25
     stale_images_s: float = 0.5
+    stale_objects_s: float = 2.0
 
     def __post_init__(self) -> None:
         for name in (
             "joint_limit_margin_rad", "max_joint_velocity_rad_s", "max_joint_acceleration_rad_s2",
             "max_joint_jerk_rad_s3", "max_joint_step_rad",
-            "max_tcp_step_m", "stale_joint_states_s", "stale_images_s",
+            "max_tcp_step_m", "stale_joint_states_s", "stale_images_s", "stale_objects_s",
         ):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:

@@ -76,6 +76,8 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
                                      "longer ago than this (default and upper bound: safety.yaml's stale_joint_states_s)"),
     ("stale_images_ms", 500.0, "hold when any camera image arrived, or was stamped (header.stamp, node clock), "
                                "longer ago than this (default and upper bound: safety.yaml's stale_images_s)"),
+    ("stale_objects_ms", 2000.0, "hold while the write steers by an object pose measured (ObjectPoses.measured) "
+                                 "longer ago than this (default and upper bound: safety.yaml's stale_objects_s)"),
     ("cameras", ["front", "wrist"], "camera names; topics /camera/<name>/image_raw"),
     ("initial_instruction", "", "instruction to start with ('' = wait for /causeway/instruction)"),
     ("status_rate_hz", 2.0, "minimum /causeway/status rate (also published on every chunk)"),
@@ -105,7 +107,8 @@ BOUNDS: dict[str, tuple[float, float]] = {
 # The stale watchdogs: safety.yaml's thresholds are their defaults and their upper bounds (a
 # parameter may tighten a watchdog, never loosen it past the envelope's; a 1e9 ms one is none);
 # the lower bound is one 100 Hz tick.
-STALE_WATCHDOGS = {"stale_joint_states_ms": "stale_joint_states_s", "stale_images_ms": "stale_images_s"}
+STALE_WATCHDOGS = {"stale_joint_states_ms": "stale_joint_states_s", "stale_images_ms": "stale_images_s",
+                   "stale_objects_ms": "stale_objects_s"}
 
 
 def parameter_defaults_and_bounds(safety: SafetyConfig) -> tuple[dict[str, object], dict[str, tuple[float, float]]]:
@@ -170,6 +173,7 @@ class PolicyNode(Node):
         self.dt = 1.0 / float(p("control_rate_hz"))
         self.stale_joint_s = float(p("stale_joint_states_ms")) / 1000.0
         self.stale_image_s = float(p("stale_images_ms")) / 1000.0
+        self.stale_object_s = float(p("stale_objects_ms")) / 1000.0
         self.cameras = tuple(p("cameras"))
         self.noise_seed = int(p("noise_seed"))
 
@@ -185,6 +189,7 @@ class PolicyNode(Node):
         self._joint: tuple[np.ndarray, float, float, float] | None = None  # q, closure, receive time, header stamp
         self._images: dict[str, tuple[np.ndarray, float, float]] = {}  # image, receive time, header stamp
         self._objects: dict[str, np.ndarray] = {}
+        self._objects_measured: dict[str, float] = {}  # node-clock time of each measured pose (tag_localizer)
         self._cursor: _ChunkCursor | None = None
         self._stopped = False
         self._unknown_hold = False  # the instruction names no task and unknown_instruction is hold
@@ -269,13 +274,16 @@ class PolicyNode(Node):
             self._images[camera] = (img, self._now(), conv.stamp_seconds(msg.header.stamp))
 
     def _on_objects(self, msg: ObjectPoses) -> None:
-        objs = {}
-        for name, pose in zip(msg.names, msg.poses):
+        objs, measured = {}, {}
+        stamps = list(msg.measured) if len(msg.measured) == len(msg.names) else None  # else: poses that do not age
+        for i, (name, pose) in enumerate(zip(msg.names, msg.poses)):
             p = np.array([pose.position.x, pose.position.y, pose.position.z], dtype=float)
             if np.all(np.isfinite(p)):
                 objs[str(name)] = p
+                if stamps is not None:
+                    measured[str(name)] = conv.stamp_seconds(stamps[i])
         with self._lock:
-            self._objects = objs
+            self._objects, self._objects_measured = objs, measured
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """The own driver's status: a fault (ERROR) or motion disabled (WARN) holds until it is OK
@@ -376,6 +384,19 @@ class PolicyNode(Node):
             images={c: images[c][0] for c in self.cameras}, object_positions=objects, stamp=joint[2],
         )
 
+    def _stale_objects(self, obs: RobotObservation) -> str:
+        """Why the object the write steers by is too old to steer by ('' when it is not): its pose was
+        measured (ObjectPoses.measured) longer ago than stale_objects_ms. Poses that do not age (ground
+        truth, a scene file) and objects nothing steers by (the bare policy drives) never hold."""
+        now = self._now()
+        with self._lock:
+            measured = dict(self._objects_measured)
+        for name in self.controller.objects_in_use(obs):
+            if name in measured and now - measured[name] > self.stale_object_s:
+                return (f"{name!r} last measured {now - measured[name]:.1f} s ago (> {self.stale_object_s:.1f} s): "
+                        "holding until it is seen again")
+        return ""
+
     def _hold(self, cause: str, detail: str) -> None:
         """Stop at the last measured joints (a one-point trajectory: JTC discards empty ones), once
         per cause; before any /joint_states nothing was commanded, so nothing is sent."""
@@ -397,6 +418,10 @@ class PolicyNode(Node):
             return
         obs = self._snapshot()
         if obs is None:
+            return
+        stale = self._stale_objects(obs)
+        if stale:
+            self._hold("stale_objects", stale)
             return
         try:
             self.controller.observe(obs)  # one schedule step per control step (Sec. IV-B)

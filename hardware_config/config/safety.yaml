@@ -13,3 +13,4 @@ workspace:                         # TCP must stay inside this box (table at z =
   z: [0.015, 0.65]
 stale_joint_states_s: 0.25         # hold position when /joint_states is older than this
 stale_images_s: 0.5                # hold position when any camera is older than this
+stale_objects_s: 2.0               # hold while the write steers by an object pose measured longer ago

@@ -6,6 +6,12 @@ shelf, corn and drawer; the compiled MJCF text is written to a cache file keyed 
 input (URDF and its location, meshes list, sim.yaml, cameras.yaml, layout.yaml, this file) and
 loaded from there on later calls. ``build_model()`` returns an ``mujoco.MjModel``.
 
+AprilTags: every tag of ``hardware_config/config/tags.yaml`` is mounted where that file says (an
+object's tag on its object's body, the reference tags on the table), as a thin visual-only card in
+geom group :data:`TAG_GROUP`. The policy cameras do not draw that group, so the heads, trained on
+scenes without tags, see the scenes they were trained on; the localizer's camera stream draws it
+(``SimWorld.render(camera, tags=True)``). Tag images are written next to the cached MJCF.
+
 Object frames (what ``/causeway/objects`` and ``SimWorld.observe()['objects']`` report):
   bowl   free body, origin at the bowl's geometric centre (half height above its bottom)
   corn   free body, origin at the cob's centre, body x = cob axis
@@ -48,6 +54,10 @@ OBJECT_BODIES = {
     "drawer": "drawer_tray",
 }
 PAD_GEOMS = ("left_finger_pad", "right_finger_pad")
+TAG_STREAM_MAX_PX = 2048  # largest localizer stream (offscreen framebuffer size)
+TAG_GROUP = 5  # geom group of the AprilTag cards (drawn only by the localizer's stream)
+TAG_CARD_HALF_THICKNESS = 0.0003  # m; a card's top face is the tag's plane
+TAG_PX_PER_CELL = 16  # texture pixels per tag cell (36h11: 8 cells across the black square)
 ENV_CONTYPE = 1
 ENV_CONAFFINITY = 3  # collides with environment (bit 1) and robot (bit 2) geoms
 
@@ -366,6 +376,51 @@ def _add_environment(spec, sim: SimConfig, layout: LayoutConfig, cameras: dict[s
           name="tray_handle", contact=sim.static, mass=0.02)
 
 
+def tag_image_path(family: str, tag_id: int) -> Path:
+    """PNG of one tag with a one-cell white margin (written on first use, next to the cached MJCF)."""
+    path = cache_dir() / "tags" / f"{family}_{tag_id}_{TAG_PX_PER_CELL}px.png"
+    if not path.is_file():
+        import cv2
+
+        dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+        c = TAG_PX_PER_CELL
+        img = cv2.aruco.generateImageMarker(dictionary, tag_id, 8 * c, borderBits=1)
+        img = cv2.copyMakeBorder(img, c, c, c, c, cv2.BORDER_CONSTANT, value=255)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}.png")
+        cv2.imwrite(str(tmp), img)
+        tmp.replace(path)
+    return path
+
+
+def _add_tags(spec) -> None:
+    """Cards of tags.yaml's tags: an object's on its body at the file's pose, the reference tags on
+    the table (link_base). Each card is 10/8 of the black square (the white margin) and visual only."""
+    import mujoco
+
+    from causeway_core.tags import load_tag_layout, quat_from_rotation
+
+    tags = load_tag_layout()
+    mounts = [(OBJECT_BODIES[m.object], m) for m in tags.objects.values()]
+    mounts += [("table", m) for m in tags.reference]
+    for body_name, m in mounts:
+        name = f"tag{m.id}"
+        tex = spec.add_texture()
+        tex.name = name
+        tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+        tex.file = str(tag_image_path(tags.family, m.id))
+        mat = spec.add_material()
+        mat.name = name
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = name
+        half = m.size * 10 / 8 / 2
+        R = m.pose[:3, :3]
+        g = _geom(spec.body(body_name), "box", (half, half, TAG_CARD_HALF_THICKNESS),
+                  m.pose[:3, 3] - TAG_CARD_HALF_THICKNESS * R[:, 2], quat_from_rotation(R)[[3, 0, 1, 2]],
+                  name=f"{name}_card", collide=False)
+        g.material = name
+        g.group = TAG_GROUP
+
+
 def build_spec(sim: SimConfig | None = None, layout: LayoutConfig | None = None):
     """The full scene as an ``mujoco.MjSpec`` (uncompiled)."""
     import mujoco
@@ -392,12 +447,13 @@ def build_spec(sim: SimConfig | None = None, layout: LayoutConfig | None = None)
     spec.option.noslip_iterations = sim.noslip_iterations
     spec.visual.quality.shadowsize = 0  # shadows off
     spec.visual.quality.offsamples = 0  # no MSAA
-    spec.visual.global_.offwidth = max(640, max(c.width for c in cameras.values()))
-    spec.visual.global_.offheight = max(480, max(c.height for c in cameras.values()))
+    spec.visual.global_.offwidth = max(TAG_STREAM_MAX_PX, max(c.width for c in cameras.values()))
+    spec.visual.global_.offheight = max(TAG_STREAM_MAX_PX, max(c.height for c in cameras.values()))
     spec.visual.headlight.ambient = (0.35, 0.35, 0.35)
     spec.visual.headlight.diffuse = (0.45, 0.45, 0.45)
     _add_robot(spec, sim, cameras)
     _add_environment(spec, sim, layout, cameras)
+    _add_tags(spec)
     return spec
 
 
@@ -411,7 +467,7 @@ def _cache_key() -> str:
 
     h.update(str(urdf.resolve()).encode())
 
-    for path in (urdf, config_file("sim.yaml"), config_file("cameras.yaml"),
+    for path in (urdf, config_file("sim.yaml"), config_file("cameras.yaml"), config_file("tags.yaml"),
                  sim_bridge_config_dir() / "layout.yaml", Path(__file__),
                  Path(__file__).with_name("urdf_to_mjcf.py")):
         h.update(path.read_bytes())

@@ -3,6 +3,7 @@
 A thin shell over :class:`sim_bridge.world.SimWorld` (DESIGN.md §4). Publishes what
 joint_state_broadcaster, the cameras and perception publish on the robot — ``/joint_states``
 (joint1…joint6 + drive_joint; reliable, volatile, keep last 10, as joint_state_broadcaster), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
+``/camera/front_hd/image_raw`` (mono8, with the AprilTag cards; only with ``tag_stream_rate_hz`` > 0),
 ``/causeway/objects`` (ground-truth poses; not with ``ground_truth_objects:=false``, where another
 node publishes them as on the robot: scene_publisher), ``/clock`` (sim time) — and consumes the two
 JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory: a
@@ -23,7 +24,6 @@ stays consistent.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -43,6 +43,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
+from causeway_core.camera_calibration import pinhole_K  # noqa: E402
 from causeway_msgs.msg import ObjectPoses  # noqa: E402
 from causeway_msgs.srv import ResetSim  # noqa: E402
 from sim_bridge.config import ARM_JOINTS, GRIPPER_CLOSED_RAD, GRIPPER_JOINT  # noqa: E402
@@ -55,6 +56,8 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # As ros2_control's joint_state_broadcaster (system default QoS): a default subscriber receives it,
 # and a best-effort one (the policy node's) does too.
+# The localizer's stream: one frame is megabytes; keep only the newest, delivered whole.
+TAG_STREAM_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 JOINT_STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 
@@ -68,6 +71,9 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("objects_rate_hz", 10.0, "/causeway/objects rate"),
     ("ground_truth_objects", True, "publish the sim's ground-truth /causeway/objects (false: another node "
                                    "publishes them, e.g. scene_publisher, as on the robot)"),
+    ("tag_stream_rate_hz", 0.0, "rate of /camera/front_hd/image_raw (0 = off): the front camera at "
+                                "tag_stream_size px with the AprilTag cards drawn, for tag_localizer"),
+    ("tag_stream_size", 1600, "width = height [px] of /camera/front_hd/image_raw (mono8)"),
     ("status_rate_hz", 2.0, "/sim/task_status rate"),
     ("real_time_factor", 1.0, "sim seconds per wall second (0 = as fast as possible)"),
 )
@@ -81,6 +87,8 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "joint_state_rate_hz": (1.0, 1000.0),
     "objects_rate_hz": (0.1, 100.0),
     "status_rate_hz": (0.1, 50.0),
+    "tag_stream_rate_hz": (0.0, 30.0),
+    "tag_stream_size": (224, 2048),
     "real_time_factor": (0.0, 100.0),
 }
 
@@ -103,15 +111,15 @@ def _stamp(t: float) -> Time:
 
 
 def camera_info(width: int, height: int, fovy_deg: float) -> CameraInfo:
-    """Pinhole intrinsics of a MuJoCo camera (square pixels, principal point at the centre)."""
-    f = 0.5 * height / math.tan(math.radians(fovy_deg) / 2)
+    """Pinhole intrinsics of a MuJoCo camera (camera_calibration.pinhole_K), no distortion."""
+    K = pinhole_K(width, height, fovy_deg)
     info = CameraInfo()
     info.width, info.height = width, height
     info.distortion_model = "plumb_bob"
     info.d = [0.0] * 5
-    info.k = [f, 0.0, width / 2, 0.0, f, height / 2, 0.0, 0.0, 1.0]
+    info.k = [float(v) for v in K.reshape(9)]
     info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    info.p = [f, 0.0, width / 2, 0.0, 0.0, f, height / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
+    info.p = [*info.k[:3], 0.0, *info.k[3:6], 0.0, *info.k[6:], 0.0]
     return info
 
 
@@ -141,6 +149,13 @@ class SimNode(Node):
         self.info_pubs = {c: self.create_publisher(CameraInfo, f"/camera/{c}/camera_info", qos_profile_sensor_data)
                           for c in ("front", "wrist")}
         self.infos = {c: camera_info(cfg.width, cfg.height, cfg.fovy_deg) for c, cfg in self.world.cameras.items()}
+        self.tag_stream_size = int(p("tag_stream_size"))
+        if float(p("tag_stream_rate_hz")) > 0:
+            self.periods["tag_stream"] = 1.0 / float(p("tag_stream_rate_hz"))
+            self.tag_image_pub = self.create_publisher(Image, "/camera/front_hd/image_raw", TAG_STREAM_QOS)
+            self.tag_info_pub = self.create_publisher(CameraInfo, "/camera/front_hd/camera_info", TAG_STREAM_QOS)
+            front = self.world.cameras["front"]
+            self.tag_info = camera_info(self.tag_stream_size, self.tag_stream_size, front.fovy_deg)
         self.ground_truth_objects = bool(p("ground_truth_objects"))
         self.objects_pub = (self.create_publisher(ObjectPoses, "/causeway/objects", 10)
                             if self.ground_truth_objects else None)
@@ -213,6 +228,9 @@ class SimNode(Node):
         if self.render and self.t + 1e-9 >= self.next["camera"]:
             self.next["camera"] += self.periods["camera"]
             self._publish_images(stamp)
+        if "tag_stream" in self.periods and self.t + 1e-9 >= self.next["tag_stream"]:
+            self.next["tag_stream"] += self.periods["tag_stream"]
+            self._publish_tag_stream(stamp)
         if self.t + 1e-9 >= self.next["status"]:
             self.next["status"] += self.periods["status"]
             self._publish_status()
@@ -251,6 +269,22 @@ class SimNode(Node):
             info.header.stamp = stamp
             info.header.frame_id = msg.header.frame_id
             self.info_pubs[cam].publish(info)
+
+    def _publish_tag_stream(self, stamp: Time) -> None:
+        """The front camera at tag_stream_size px with the tag cards drawn (scene.TAG_GROUP), mono8:
+        what tag_localizer reads (a real camera's full-resolution stream)."""
+        n = self.tag_stream_size
+        rgb = self.world.render("front", size=(n, n), tags=True)
+        gray = (rgb @ np.array([0.299, 0.587, 0.114])).round().astype(np.uint8)
+        msg = Image()
+        msg.header.stamp = stamp
+        msg.header.frame_id = "front_camera"
+        msg.height, msg.width, msg.encoding, msg.is_bigendian, msg.step = n, n, "mono8", 0, n
+        msg.data = gray.tobytes()
+        self.tag_image_pub.publish(msg)
+        self.tag_info.header.stamp = stamp
+        self.tag_info.header.frame_id = msg.header.frame_id
+        self.tag_info_pub.publish(self.tag_info)
 
     def _publish_status(self) -> None:
         status = {

@@ -91,7 +91,9 @@ class SimWorld:
         self.vel_limit = np.array(self.robot.velocity)
         self._renderers: dict = {}
         self._scene_option = mujoco.MjvOption()
-        self._scene_option.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # hide collision (3) and sites (4)
+        self._scene_option.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # hide collision (3), sites (4), tags (5)
+        self._tag_option = mujoco.MjvOption()
+        self._tag_option.geomgroup[:] = [1, 1, 1, 0, 0, 1]
         self.task: str | None = None
         self.step_count = 0
         self.button_pressed = False
@@ -284,17 +286,31 @@ class SimWorld:
         return task_defs.corn_in_drawer(self.layout, p, self.object_speed("corn"),
                                         self.touched_by_fingers("corn"), tray_p, tray_R)
 
-    def render(self, camera: str) -> np.ndarray:
-        """uint8 HxWx3 image of a configured camera (EGL offscreen, collision geoms hidden)."""
+    def render(self, camera: str, size: tuple[int, int] | None = None, tags: bool = False) -> np.ndarray:
+        """uint8 HxWx3 image of a configured camera (EGL offscreen, collision geoms hidden).
+
+        size: (width, height) in px instead of the camera's (same pose and vertical field of view:
+        the localizer's higher-resolution stream); tags: draw the AprilTag cards (scene.TAG_GROUP)."""
         if camera not in self.cameras:
             raise ValueError(f"unknown camera {camera!r}; configured: {sorted(self.cameras)}")
         cfg = self.cameras[camera]
-        key = (cfg.width, cfg.height)
+        width, height = size if size is not None else (cfg.width, cfg.height)
+        key = (int(width), int(height))
         if key not in self._renderers:
-            self._renderers[key] = self._mj.Renderer(self.model, height=cfg.height, width=cfg.width)
+            self._renderers[key] = self._mj.Renderer(self.model, height=key[1], width=key[0])
         r = self._renderers[key]
-        r.update_scene(self.data, camera=camera, scene_option=self._scene_option)
+        r.update_scene(self.data, camera=camera, scene_option=self._tag_option if tags else self._scene_option)
         return r.render().copy()
+
+    def camera_pose(self, camera: str) -> np.ndarray:
+        """4×4 pose of a camera's optical frame (z forward, x right, y down) in link_base, now."""
+        cid = self._mj.mj_name2id(self.model, self._mj.mjtObj.mjOBJ_CAMERA, camera)
+        if cid < 0:
+            raise ValueError(f"unknown camera {camera!r}")
+        T = np.eye(4)
+        T[:3, :3] = self.data.cam_xmat[cid].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])  # MuJoCo: -z forward, +y up
+        T[:3, 3] = self.data.cam_xpos[cid]
+        return T
 
     def observe(self, render: bool | None = None) -> dict:
         render = self.render_enabled if render is None else render

@@ -1,0 +1,204 @@
+"""``ros2 run causeway_ros tag_localizer``: object poses from AprilTags on ``/causeway/objects``.
+
+The second source of object poses on the robot (the first: ``scene_publisher``, a calibrated
+file). A thin shell over :class:`causeway_core.localizer.TagLocalizer`: each frame of
+``image_topic`` (mono8 / rgb8 / bgr8) is searched for the tags of ``tags.yaml``
+(``causeway_core.tags``), each object tag gives its object's pose in ``link_base`` through the
+camera's calibrated pose (``camera_calibration.yaml``, ``causeway calibrate extrinsics``), and the
+tracked poses are published every ``1 / rate_hz`` s, each with the stamp of the frame that last
+measured it (``ObjectPoses.measured``). An object not seen keeps its last pose while that stamp
+ages; the policy node holds when the write steers by a pose older than its ``stale_objects_ms``.
+Objects never seen are absent (the policy node holds with ``missing_objects`` when it needs them).
+
+Intrinsics: the camera's ``camera_info`` (``camera_info_source: topic``), or the calibration file's
+for cameras that publish none (``file``). Bad input is refused with a reason, never turned into a
+pose: no ``camera_info`` yet, an image whose size differs from its intrinsics, an unknown encoding,
+and per tag the causes of ``causeway_core.localizer`` (duplicate tag, outside the workspace, a jump
+> ``max_jump_m``), all counted and logged (throttled).
+
+QoS: images and camera_info best effort, newest only (matches a camera driver's sensor-data
+publisher and a reliable one); /causeway/objects reliable, depth 10, as sim_node publishes it.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import Counter
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image
+
+from causeway_msgs.msg import ObjectPoses
+from causeway_ros.parameters import read_only_descriptor
+
+OBJECTS_TOPIC = "/causeway/objects"
+OBJECTS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+FRAME_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=qos_profile_sensor_data.durability)
+SOURCES = ("topic", "file")
+
+PARAMETERS: tuple[tuple[str, object, str], ...] = (
+    ("image_topic", "/camera/front/image_raw", "the camera stream to search for tags (the sim's: "
+                                               "/camera/front_hd/image_raw)"),
+    ("camera_info_topic", "", "its intrinsics ('' = the image topic's sibling camera_info)"),
+    ("camera", "front", "the camera's name in camera_calibration.yaml (its pose in link_base)"),
+    ("camera_info_source", "topic", "topic: intrinsics from camera_info; file: from camera_calibration.yaml"),
+    ("tags_file", "", "tag layout ('' = hardware_config/config/tags.yaml)"),
+    ("calibration_file", "", "camera calibration ('' = hardware_config/config/camera_calibration.yaml)"),
+    ("rate_hz", 10.0, "publication rate of /causeway/objects"),
+    ("smoothing", 0.5, "weight of a new measurement in the exponential filter (1 = none)"),
+    ("max_jump_m", 0.05, "a measurement farther than this from the tracked pose is refused ..."),
+    ("jump_confirm_frames", 3, "... unless this many consecutive frames agree on the new place"),
+    ("stale_after_s", 1.0, "an object not measured for longer is logged as stale"),
+)
+BOUNDS = {"rate_hz": (0.1, 100.0), "smoothing": (0.01, 1.0), "max_jump_m": (0.001, 1.0),
+          "jump_confirm_frames": (1, 100), "stale_after_s": (0.05, 60.0)}
+
+
+def image_gray(msg: Image) -> np.ndarray:
+    """(H, W) uint8 of a mono8 / rgb8 / bgr8 image; ValueError for anything else or a short buffer."""
+    channels = {"mono8": 1, "rgb8": 3, "bgr8": 3}.get(msg.encoding)
+    if channels is None:
+        raise ValueError(f"encoding {msg.encoding!r} (mono8, rgb8, bgr8)")
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    if h <= 0 or w <= 0 or step < w * channels or data.size < step * h:
+        raise ValueError(f"{w}x{h} {msg.encoding} with step {step} in {data.size} bytes")
+    img = data[: step * h].reshape(h, step)[:, : w * channels].reshape(h, w, channels)
+    if channels == 1:
+        return img[:, :, 0]
+    weights = np.array([0.299, 0.587, 0.114] if msg.encoding == "rgb8" else [0.114, 0.587, 0.299])
+    return (img @ weights).round().astype(np.uint8)
+
+
+def _stamp(t: float) -> Time:
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class TagLocalizerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("tag_localizer")
+        for name, default, text in PARAMETERS:
+            self.declare_parameter(name, default, read_only_descriptor(name, default, text, BOUNDS))
+        p = lambda n: self.get_parameter(n).value  # noqa: E731
+        if p("camera_info_source") not in SOURCES:
+            raise ValueError(f"parameter camera_info_source must be one of {list(SOURCES)}, got {p('camera_info_source')!r}")
+        from causeway_core.camera_calibration import load_camera_calibration
+        from causeway_core.localizer import LocalizerConfig, TagLocalizer
+        from causeway_core.tags import load_tag_layout
+
+        self.layout = load_tag_layout(p("tags_file") or None)
+        cameras = load_camera_calibration(p("calibration_file") or None)
+        if p("camera") not in cameras:
+            raise ValueError(f"camera {p('camera')!r} is not in the calibration file (has {sorted(cameras)}): "
+                             "run `causeway calibrate extrinsics`")
+        self.calibration = cameras[p("camera")]
+        self.localizer = TagLocalizer(self.layout, LocalizerConfig(
+            smoothing=float(p("smoothing")), max_jump_m=float(p("max_jump_m")),
+            jump_confirm_frames=int(p("jump_confirm_frames")), stale_after_s=float(p("stale_after_s"))))
+        self.intrinsics: tuple[int, int, np.ndarray, np.ndarray] | None = None  # width, height, K, D
+        if p("camera_info_source") == "file":
+            c = self.calibration
+            self.intrinsics = (c.width, c.height, c.K, c.D)
+        image_topic = str(p("image_topic"))
+        info_topic = str(p("camera_info_topic")) or image_topic.rsplit("/", 1)[0] + "/camera_info"
+        self.refused: Counter = Counter()  # frames refused, by cause
+        self.frames = 0
+        self.create_subscription(Image, image_topic, self._on_image, FRAME_QOS)
+        if self.intrinsics is None:
+            self.create_subscription(CameraInfo, info_topic, self._on_info, FRAME_QOS)
+        self.pub = self.create_publisher(ObjectPoses, OBJECTS_TOPIC, OBJECTS_QOS)
+        self.create_timer(1.0 / float(p("rate_hz")), self.publish_now)
+        self._stale_logged: set[str] = set()
+        self.get_logger().info(
+            f"tag_localizer: tags {sorted(self.layout.objects)} on {image_topic}, intrinsics from "
+            f"{info_topic if self.intrinsics is None else 'the calibration file'}, camera {self.calibration.name!r}")
+
+    def _on_info(self, msg: CameraInfo) -> None:
+        K = np.asarray(msg.k, dtype=float).reshape(3, 3)
+        if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.all(np.isfinite(K)):
+            self._refuse("bad_camera_info", f"camera_info K {list(msg.k)} is not a camera matrix")
+            return
+        D = np.asarray(msg.d, dtype=float) if msg.distortion_model in ("plumb_bob", "rational_polynomial") else None
+        if msg.d and D is None:
+            self._refuse("bad_camera_info", f"distortion model {msg.distortion_model!r} (plumb_bob, rational_polynomial)")
+            return
+        self.intrinsics = (int(msg.width), int(msg.height), K, D)
+
+    def _refuse(self, cause: str, detail: str) -> None:
+        self.refused[cause] += 1
+        self.get_logger().warning(f"[{cause}] {detail}", throttle_duration_sec=5.0)
+
+    def _on_image(self, msg: Image) -> None:
+        if self.intrinsics is None:
+            self._refuse("no_camera_info", "no camera_info yet: not localizing (camera_info_source:=file "
+                         "uses camera_calibration.yaml's intrinsics)")
+            return
+        width, height, K, D = self.intrinsics
+        if (int(msg.width), int(msg.height)) != (width, height):
+            self._refuse("size_mismatch", f"image {msg.width}x{msg.height} but intrinsics for {width}x{height}")
+            return
+        try:
+            gray = image_gray(msg)
+        except ValueError as exc:
+            self._refuse("bad_image", f"image refused: {exc}")
+            return
+        from causeway_core.tags import detect_tags
+
+        stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+        outcome = self.localizer.update(detect_tags(gray, self.layout.family), self.calibration.pose, K, D, stamp)
+        self.frames += 1
+        for name, cause in outcome.items():
+            if cause != "accepted":
+                self._refuse(cause, f"{name}: measurement refused ({cause})")
+
+    def publish_now(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        tracks = self.localizer.poses(now)
+        stale = {n for n, t in tracks.items() if t.stale}
+        for name in sorted(stale - self._stale_logged):
+            self.get_logger().warning(f"{name}: not seen for {now - tracks[name].last_seen:.1f} s (stale)")
+        self._stale_logged = stale
+        if not tracks:
+            return
+        msg = ObjectPoses()
+        msg.stamp = _stamp(now)
+        for name, t in tracks.items():
+            pose = Pose()
+            pose.position.x, pose.position.y, pose.position.z = (float(v) for v in t.position)
+            q = t.orientation
+            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = (float(v) for v in q)
+            msg.names.append(name)
+            msg.poses.append(pose)
+            msg.measured.append(_stamp(t.last_seen))
+        self.pub.publish(msg)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        try:
+            node = TagLocalizerNode()
+        except (ParameterException, ValueError, FileNotFoundError) as exc:
+            print(f"tag_localizer: refusing to start: {exc}", file=sys.stderr)
+            return 2
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""tag_localizer over real DDS: the sim's tag stream in, /causeway/objects out, as on the robot.
+
+sim_node runs without its ground-truth objects and publishes the front camera's localization
+stream (/camera/front_hd, 1600 px, tags drawn); tag_localizer (separate process, the committed
+tags.yaml and camera_calibration.yaml) publishes every object, each within 5 mm of the pose the sim
+places it at (the same reset computed in-process), with measurement stamps on the sim clock.
+Bad input: no camera_info means no poses (and a refusal in the log); a camera missing from the
+calibration file stops the node at start with the reason."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+INSTALL = REPO / "ros2_ws" / "install"
+TAG_LOCALIZER = INSTALL / "causeway_ros" / "lib" / "causeway_ros" / "tag_localizer"
+SIM_NODE = INSTALL / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
+
+pytestmark = [pytest.mark.ros]
+
+
+def _spin_until(executor, predicate, timeout):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        executor.spin_once(timeout_sec=0.05)
+        if predicate():
+            return True
+    return False
+
+
+@pytest.fixture
+def ros_client(ros_env):
+    import rclpy
+    import rclpy.executors
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_tag_client", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def _stop(proc):
+    proc.send_signal(2)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+@pytest.mark.sim
+def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_client, tmp_path):
+    from causeway_msgs.msg import ObjectPoses
+    from sim_bridge.world import SimWorld
+
+    assert TAG_LOCALIZER.exists(), f"{TAG_LOCALIZER} not installed (make setup)"
+    world = SimWorld(render=False)
+    world.reset("plate", 3, 0)
+    truth = world.object_poses()
+    world.close()
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
+    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "task:=plate", "-p", "init_index:=3",
+                               "-p", "render:=false", "-p", "ground_truth_objects:=false",
+                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
+             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
+                               "-p", "use_sim_time:=true"], env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
+    node, executor = ros_client
+    try:
+        got: list[ObjectPoses] = []
+        node.create_subscription(ObjectPoses, "/causeway/objects", got.append, 10)
+        assert _spin_until(executor, lambda: got and len(got[-1].names) == 6, 90), \
+            (tmp_path / "tag_localizer.log").read_text() + (tmp_path / "sim_node.log").read_text()
+        msg = got[-1]
+        assert sorted(msg.names) == sorted(truth)
+        assert len(msg.measured) == len(msg.names)
+        now = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
+        for name, pose, measured in zip(msg.names, msg.poses, msg.measured):
+            p = np.array([pose.position.x, pose.position.y, pose.position.z])
+            err = float(np.linalg.norm(p - truth[name][0]))
+            assert err < 0.005, f"{name}: {1000 * err:.1f} mm from the sim's pose"
+            q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
+            assert q[0] == 0.0 and q[1] == 0.0 and abs(np.linalg.norm(q) - 1) < 1e-9  # upright: yaw only
+            age = now - (measured.sec + 1e-9 * measured.nanosec)
+            assert 0.0 <= age < 1.5, f"{name} measured {age:.2f} s before the message (2 Hz stream)"
+        assert procs[0].poll() is None and procs[1].poll() is None
+    finally:
+        for proc in procs:
+            _stop(proc)
+        for log in logs:
+            log.close()
+
+
+@pytest.mark.sim
+def test_without_camera_info_the_localizer_publishes_nothing(ros_env, ros_client, tmp_path):
+    """The image stream runs but its camera_info is remapped away: no pose is guessed."""
+    from causeway_msgs.msg import ObjectPoses
+    from sensor_msgs.msg import Image
+
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
+    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "ground_truth_objects:=false",
+                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
+             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
+                               "-p", "camera_info_topic:=/nobody/camera_info", "-p", "use_sim_time:=true"],
+                              env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
+    node, executor = ros_client
+    try:
+        images, objects = [], []
+        node.create_subscription(Image, "/camera/front_hd/image_raw", images.append, 1)
+        node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
+        assert _spin_until(executor, lambda: len(images) >= 4, 90), (tmp_path / "sim_node.log").read_text()
+        _spin_until(executor, lambda: False, 2.0)
+        assert objects == []
+        log = (tmp_path / "tag_localizer.log").read_text()
+        assert "[no_camera_info]" in log, log
+    finally:
+        for proc in procs:
+            _stop(proc)
+        for log in logs:
+            log.close()
+
+
+def test_a_camera_missing_from_the_calibration_stops_the_node(ros_env, tmp_path):
+    out = subprocess.run([str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=wrist"], env=ros_env,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out
+    assert "tag_localizer: refusing to start" in out.stderr and "'wrist' is not in the calibration file" in out.stderr
