@@ -10,7 +10,8 @@ waits for ``/causeway/instruction``.
 Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, ``causeway_ros
 recorder`` (unless --no-record), ``causeway_ros scene_publisher`` (``--objects scene``: the default on
 the robot, as robot.launch.py; in the sim it replaces sim_node's ground truth, as sim.launch.py
-``objects:=scene``), each with the parameters the launch files pass. Logs and the
+``objects:=scene``) or ``causeway_ros tag_localizer`` (``--objects tags``; in the sim on sim_node's
+localization stream), each with the parameters the launch files pass. Logs and the
 MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops everything cleanly (SIGINT first, so
 the bag is finalised) and writes ``summary.json``.
 """
@@ -30,7 +31,8 @@ from causeway_core.paths import REPO_ROOT, config_file, runs_dir
 from causeway_ros.processes import NodeProcess, node, stop_all, wait_alive
 
 SIM_POLICY = REPO_ROOT / "checkpoints" / "sim" / "flow"  # the committed sim head: --sim without --policy
-OBJECT_SOURCES = ("ground_truth", "scene", "none")
+OBJECT_SOURCES = ("ground_truth", "scene", "tags", "none")
+SIM_TAG_STREAM = {"tag_stream_rate_hz": 2.0}  # sim_node's /camera/front_hd for tag_localizer
 
 
 def new_run_dir(name: str) -> Path:
@@ -68,13 +70,14 @@ class StackSpec:
     instruction: str = ""
     real_time_factor: float = 1.0  # sim seconds per wall second (sim only; see sim_node)
     extra_policy_params: dict = field(default_factory=dict)
-    objects: str = ""  # source of /causeway/objects: ground_truth (sim), scene (scene_publisher), none; "" = the mode's
+    objects: str = ""  # source of /causeway/objects: ground_truth (sim), scene (scene_publisher), tags
+    #                    (tag_localizer), none; "" = the mode's
     scene_file: Path | None = None  # scene_publisher's file (None: hardware_config/config/scene.yaml)
 
     def objects_source(self) -> str:
         source = self.objects or ("ground_truth" if self.sim else "scene")
         if source not in OBJECT_SOURCES or (source == "ground_truth" and not self.sim):
-            raise ValueError(f"objects {source!r}: choose from {['scene', 'none'] + (['ground_truth'] if self.sim else [])}")
+            raise ValueError(f"objects {source!r}: choose from {['scene', 'tags', 'none'] + (['ground_truth'] if self.sim else [])}")
         return source
 
     def nodes(self, env: dict[str, str] | None = None) -> list[NodeProcess]:
@@ -86,10 +89,15 @@ class StackSpec:
             out.append(node("sim_bridge", "sim_node",
                             {"task": self.task, "init_index": self.init_index, "seed": self.seed,
                              "real_time_factor": self.real_time_factor,
-                             **({} if objects == "ground_truth" else {"ground_truth_objects": False})}, logs, env))
+                             **({} if objects == "ground_truth" else {"ground_truth_objects": False}),
+                             **(SIM_TAG_STREAM if objects == "tags" else {})}, logs, env))
         if objects == "scene":
             out.append(node("causeway_ros", "scene_publisher",
                             {"scene_file": str(self.scene_file or config_file("scene.yaml")), "use_sim_time": self.sim},
+                            logs, env))
+        if objects == "tags":
+            out.append(node("causeway_ros", "tag_localizer",
+                            {"use_sim_time": self.sim, **({"image_topic": "/camera/front_hd/image_raw"} if self.sim else {})},
                             logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
@@ -141,7 +149,8 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--name", default="bringup")
     parser.add_argument("--objects", choices=OBJECT_SOURCES, default=None,
                         help="source of /causeway/objects: ground_truth (sim_node's; the --sim default), scene "
-                             "(scene_publisher; the robot's default) or none (another node publishes them)")
+                             "(scene_publisher; the robot's default), tags (tag_localizer) or none (another node "
+                             "publishes them)")
     parser.add_argument("--scene-file", type=Path, default=None,
                         help="the scene file scene_publisher publishes (default hardware_config/config/scene.yaml)")
     args = parser.parse_args(argv)

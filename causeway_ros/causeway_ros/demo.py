@@ -38,6 +38,7 @@ class DemoConfig:
     timeout_s: float
     methods: list[str]
     real_time_factor: float = 1.0
+    objects: str = "ground_truth"  # source of /causeway/objects (bringup's --objects: ground_truth, scene, tags)
 
     @classmethod
     def load(cls, path: Path) -> "DemoConfig":
@@ -110,7 +111,7 @@ def run_one(cfg: DemoConfig, method: str, policy: Path, log) -> DemoOutcome:
     run_dir = new_run_dir(f"demo-{method}")
     spec = StackSpec(policy=policy, run_dir=run_dir, sim=True, method=method, task=cfg.scene_task,
                      init_index=cfg.init_index, seed=cfg.seed, instruction=cfg.first_instruction,
-                     real_time_factor=cfg.real_time_factor)
+                     real_time_factor=cfg.real_time_factor, objects=cfg.objects)
     nodes = [n.start() for n in spec.nodes()]
     watcher = _Watcher()
     outcome = DemoOutcome(method, False, None, None, None, run_dir=run_dir)

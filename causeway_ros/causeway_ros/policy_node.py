@@ -21,7 +21,8 @@ re-decodes the same chunks offline. A seed from the observation stamp would not 
 
 Holding (a one-point trajectory to the last measured joints, reached in one control period:
 Jazzy's JointTrajectoryController discards an empty trajectory) happens on
-stale joint states or images, on an IK target that did not converge, on an instruction that names no task (``unknown_instruction: hold``,
+stale joint states or images, while the write steers by an object pose measured longer ago than
+``stale_objects_ms`` (tag_localizer's stamps; cause ``stale_objects``), on an IK target that did not converge, on an instruction that names no task (``unknown_instruction: hold``,
 the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out,
 between ``~/stop`` and ``~/resume``, and while the own xArm driver's /diagnostics status is not OK (a
 latched fault or motion disabled: cause ``driver_fault``, until ``causeway arm enable``). Every rejection is counted in /causeway/status and logged once per

@@ -32,8 +32,9 @@ ENCLAVES: dict[str, str] = {
     "xarm_driver": "/causeway/xarm_driver",
     "recorder": "/causeway/recorder",
     "scene_publisher": "/causeway/scene_publisher",
+    "tag_localizer": "/causeway/tag_localizer",
     "status_monitor": "/causeway/status_monitor",
-    "operator": "/causeway/operator",  # causeway instruct / arm / scene teach
+    "operator": "/causeway/operator",  # causeway instruct / arm / scene teach / calibrate
 }
 KINDS = ("publish", "subscribe", "reply", "request")
 # what an action client is made of on the graph (SROS2's permissions template: <actions call>)

@@ -1,14 +1,17 @@
 """Real xArm 6: policy_node (+ xarm_driver when xarm_ros2 is not running) + recorder + the object poses.
 
     ros2 launch causeway_ros robot.launch.py policy:=/path/to/bundle [driver:=true] [record:=true] \
-        [objects:=scene|none] [scene_file:=/path/to/scene.yaml]
+        [objects:=scene|tags|none] [scene_file:=/path/to/scene.yaml] [tag_image_topic:=/camera/front/image_raw]
 
 driver:=true starts the own xarm_driver (a lifecycle node) configured, with motion disabled: run
 `causeway arm enable` (its activation) to enable the arm, and again after any fault it latches.
 
 objects:=scene (default) starts scene_publisher, which publishes the calibrated scene file on
 /causeway/objects (default hardware_config/config/scene.yaml; `causeway scene teach OBJECT`
-updates it); objects:=none starts nothing for them (another node publishes /causeway/objects).
+updates it); objects:=tags starts tag_localizer, which localizes the objects' AprilTags
+(hardware_config/config/tags.yaml) in tag_image_topic through the camera pose of
+camera_calibration.yaml (`causeway calibrate extrinsics`); objects:=none starts nothing for them
+(another node publishes /causeway/objects).
 
 Each node runs under its SROS2 enclave (/causeway/<executable>, causeway_ros/security.py): with
 ROS_SECURITY_ENABLE=true and the keystore of scripts/make_keystore.sh, a node may use only what
@@ -36,10 +39,13 @@ def generate_launch_description():
         DeclareLaunchArgument("policy", description="policy bundle folder"),
         DeclareLaunchArgument("driver", default_value="false", description="start causeway_ros xarm_driver"),
         DeclareLaunchArgument("record", default_value="true", description="record the run to MCAP"),
-        DeclareLaunchArgument("objects", default_value="scene", choices=["scene", "none"],
-                              description="source of /causeway/objects: scene (scene_publisher) or none"),
+        DeclareLaunchArgument("objects", default_value="scene", choices=["scene", "tags", "none"],
+                              description="source of /causeway/objects: scene (scene_publisher), tags (tag_localizer) "
+                                          "or none"),
         DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
                               description="scene file scene_publisher publishes (objects:=scene)"),
+        DeclareLaunchArgument("tag_image_topic", default_value="/camera/front/image_raw",
+                              description="the camera stream tag_localizer searches (objects:=tags; its full resolution)"),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",
             ros_arguments=["--enclave", "/causeway/policy_node"],
@@ -61,5 +67,11 @@ def generate_launch_description():
             ros_arguments=["--enclave", "/causeway/scene_publisher"],
             parameters=[{"scene_file": LaunchConfiguration("scene_file")}],
             condition=IfCondition(EqualsSubstitution(LaunchConfiguration("objects"), "scene")),
+        ),
+        Node(
+            package="causeway_ros", executable="tag_localizer", output="screen",
+            ros_arguments=["--enclave", "/causeway/tag_localizer"],
+            parameters=[{"image_topic": LaunchConfiguration("tag_image_topic")}],
+            condition=IfCondition(EqualsSubstitution(LaunchConfiguration("objects"), "tags")),
         ),
     ])

@@ -1,11 +1,12 @@
 """Headless MuJoCo twin: sim_node + policy_node + recorder, all on sim time.
 
     ros2 launch causeway_ros sim.launch.py policy:=checkpoints/sim/flow task:=button init_index:=0 \
-        [objects:=ground_truth|scene] [scene_file:=...]
+        [objects:=ground_truth|scene|tags] [scene_file:=...]
 
 objects:=scene runs the robot's object source in place of the sim's ground truth: sim_node with
 ground_truth_objects:=false and scene_publisher on the scene file (whose poses are the layout of
-init_index 0 unless taught: `causeway scene teach OBJECT` against the sim).
+init_index 0 unless taught: `causeway scene teach OBJECT` against the sim). objects:=tags runs
+tag_localizer on sim_node's localization stream (/camera/front_hd, the AprilTag cards drawn, 2 Hz).
 
 Untested in the build environment (no ROS launch tools there); `causeway bringup --sim` starts the
 same executables with the same parameters.
@@ -17,7 +18,7 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
-from launch.substitutions import EqualsSubstitution, LaunchConfiguration, NotEqualsSubstitution
+from launch.substitutions import EqualsSubstitution, LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 
@@ -29,14 +30,21 @@ def generate_launch_description():
         DeclareLaunchArgument("task", default_value="button", description="initial scene layout task"),
         DeclareLaunchArgument("init_index", default_value="0", description="initial-state index 0..7"),
         DeclareLaunchArgument("seed", default_value="0"),
-        DeclareLaunchArgument("objects", default_value="ground_truth", choices=["ground_truth", "scene"],
-                              description="source of /causeway/objects: the sim's ground truth or scene_publisher"),
+        DeclareLaunchArgument("objects", default_value="ground_truth", choices=["ground_truth", "scene", "tags"],
+                              description="source of /causeway/objects: the sim's ground truth, scene_publisher or "
+                                          "tag_localizer"),
         DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
                               description="scene file scene_publisher publishes (objects:=scene)"),
         Node(
             package="sim_bridge", executable="sim_node", output="screen",
             parameters=[{"use_sim_time": False, "task": arg("task"), "init_index": arg("init_index"), "seed": arg("seed"),
-                         "ground_truth_objects": NotEqualsSubstitution(arg("objects"), "scene")}],
+                         "ground_truth_objects": EqualsSubstitution(arg("objects"), "ground_truth"),
+                         "tag_stream_rate_hz": PythonExpression(["2.0 if '", arg("objects"), "' == 'tags' else 0.0"])}],
+        ),
+        Node(
+            package="causeway_ros", executable="tag_localizer", output="screen",
+            parameters=[{"image_topic": "/camera/front_hd/image_raw", "use_sim_time": True}],
+            condition=IfCondition(EqualsSubstitution(arg("objects"), "tags")),
         ),
         Node(
             package="causeway_ros", executable="scene_publisher", output="screen",

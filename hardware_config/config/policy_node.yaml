@@ -8,8 +8,8 @@ policy_node:
     gain_profile: ""            # '' = the bundle's causeway.yaml
     control_rate_hz: 10.0
     n_action_steps: 0           # actions per decoded chunk; 0 = the bundle's config.json n_action_steps
-    # stale_joint_states_ms, stale_images_ms: the watchdogs; default and upper bound are safety.yaml's
-    #   stale_joint_states_s / stale_images_s (set a smaller value here to tighten one)
+    # stale_joint_states_ms, stale_images_ms, stale_objects_ms: the watchdogs; default and upper bound
+    #   are safety.yaml's stale_*_s (set a smaller value here to tighten one)
     cameras: [front, wrist]
     initial_instruction: ""
     status_rate_hz: 2.0

@@ -129,6 +129,30 @@
         </profile>
       </profiles>
     </enclave>
+    <enclave path="/causeway/tag_localizer">
+      <profiles>
+        <profile ns="/" node="tag_localizer">
+          <topics publish="ALLOW">
+            <topic>/causeway/objects</topic>
+            <topic>/parameter_events</topic>
+            <topic>/rosout</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>/camera/front/camera_info</topic>
+            <topic>/camera/front/image_raw</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/tag_localizer/describe_parameters</service>
+            <service>/tag_localizer/get_parameter_types</service>
+            <service>/tag_localizer/get_parameters</service>
+            <service>/tag_localizer/get_type_description</service>
+            <service>/tag_localizer/list_parameters</service>
+            <service>/tag_localizer/set_parameters</service>
+            <service>/tag_localizer/set_parameters_atomically</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
     <enclave path="/causeway/status_monitor">
       <profiles>
         <profile ns="/" node="causeway_status_monitor">
@@ -210,6 +234,25 @@
             <service>/causeway_scene_teach/list_parameters</service>
             <service>/causeway_scene_teach/set_parameters</service>
             <service>/causeway_scene_teach/set_parameters_atomically</service>
+          </services>
+        </profile>
+        <profile ns="/" node="causeway_calibrate">
+          <topics publish="ALLOW">
+            <topic>/parameter_events</topic>
+            <topic>/rosout</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>/camera/front/camera_info</topic>
+            <topic>/camera/front/image_raw</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>/causeway_calibrate/describe_parameters</service>
+            <service>/causeway_calibrate/get_parameter_types</service>
+            <service>/causeway_calibrate/get_parameters</service>
+            <service>/causeway_calibrate/get_type_description</service>
+            <service>/causeway_calibrate/list_parameters</service>
+            <service>/causeway_calibrate/set_parameters</service>
+            <service>/causeway_calibrate/set_parameters_atomically</service>
           </services>
         </profile>
       </profiles>

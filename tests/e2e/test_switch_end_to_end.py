@@ -17,7 +17,9 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow, pytest.mark.ros, pytest.mark.si
 BUNDLE = REPO_ROOT / "checkpoints" / "sim" / "flow"
 
 
-def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
+@pytest.mark.parametrize("objects", ["ground_truth", "tags"])
+def test_causeway_switch_reaches_the_new_task(objects, ros_env, tmp_path, monkeypatch):
+    """objects: the sim's ground-truth poses, or tag_localizer's from the AprilTags (the robot's)."""
     from causeway_ros.demo import DemoConfig, run_one
 
     assert (BUNDLE / "config.json").is_file(), f"trained bundle missing at {BUNDLE}"
@@ -26,7 +28,7 @@ def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
     # wall clock, so a loaded 2-core runner (another process on each core) leaves the written
     # chunks late and the run no longer re-enters (reproduced 2026-12-20); at 0.5 the decode has
     # the time it has at 1.0 on an idle runner. The switch itself is the demo's.
-    cfg = dataclasses.replace(DemoConfig.load(config_file("demo.yaml")), real_time_factor=0.5)
+    cfg = dataclasses.replace(DemoConfig.load(config_file("demo.yaml")), real_time_factor=0.5, objects=objects)
     out = run_one(cfg, "causeway", BUNDLE, print)
     assert not out.note, out.note
     phases = [p for _, p in out.phases]
@@ -46,5 +48,5 @@ def test_causeway_switch_reaches_the_new_task(ros_env, tmp_path, monkeypatch):
         for conn, _t, _raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
     for topic in ("/joint_states", "/camera/front/image_raw", "/xarm6_traj_controller/joint_trajectory",
-                  "/causeway/status", "/causeway/instruction"):
+                  "/causeway/status", "/causeway/instruction", "/causeway/objects"):
         assert counts.get(topic, 0) > 0, (topic, counts)

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from support.fake_robot import FakeRobot
+from support.fake_robot import HOME_Q, FakeRobot
 
 REPO = Path(__file__).resolve().parents[2]
 INSTALL = REPO / "ros2_ws" / "install"
@@ -197,6 +197,36 @@ def test_malformed_sensor_messages_are_refused_counted_and_held_on(dev_bundle, r
             robot.corrupt[source] = None
             t = time.monotonic()
             assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), f"{kind}: did not resume"
+        assert proc.poll() is None, log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
+def test_a_stale_object_pose_holds_while_the_write_steers_by_it(dev_bundle, ros_env, tmp_path):
+    """Object poses with measurement stamps (tag_localizer): fresh ones drive the write; once the
+    task's object was last measured longer ago than stale_objects_ms the arm holds (counted under
+    stale_objects), and motion resumes when it is measured again."""
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log, stale_objects_ms=1000.0)
+    robot = FakeRobot(q=[HOME_Q[0] + 0.8, *HOME_Q[1:]])  # off home, outside S_B(g): the write engages
+    robot.objects_measured_offset_s = -0.1
+    try:
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 5, 120), log.read_text()
+        assert any(s.mode == "causeway" for s in robot.statuses), sorted({(s.mode, s.phase) for s in robot.statuses})
+        robot.objects_measured_offset_s = -3.0  # the bowl's tag not seen for 3 s
+        t_bad = time.monotonic()
+        assert robot.spin_until(lambda: robot.rejections().get("stale_objects", 0) > 0, 10), robot.rejections()
+        holds = robot.holds(t_bad)
+        assert holds, "no hold while the write's object is stale"
+        robot.spin_for(1.0)
+        assert not robot.moves(holds[0][0] + 0.05), "motion while the write's object is stale"
+        robot.objects_measured_offset_s = -0.1
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume once the object was seen"
         assert proc.poll() is None, log.read_text()
     finally:
         robot.close()

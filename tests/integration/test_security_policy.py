@@ -2,8 +2,9 @@
 
 The robot's processes are started as on the robot PC (``causeway bringup`` without ``--sim``:
 policy_node — its gripper on xarm_ros2's GripperCommand action —, scene_publisher, recorder; the own
-xarm_driver on the SDK double; status_monitor;
-the operator verbs ``causeway instruct`` and ``causeway arm``), each under its enclave, over real
+xarm_driver on the SDK double; status_monitor; tag_localizer, the other object source;
+the operator verbs ``causeway instruct``, ``causeway arm``, ``causeway scene teach`` and
+``causeway calibrate extrinsics``), each under its enclave, over real
 DDS. A probe reads every node's publishers, subscriptions, services and clients from the ROS graph;
 the policy must grant each node exactly those (nothing missing: the node would be denied on the
 robot; nothing more: least privilege), and every node must sit in the enclave its process was
@@ -59,8 +60,8 @@ def _enclaves(node) -> dict[str, str]:
 
 # node name -> the executable (and so the enclave) it runs in
 STACK = {"policy_node": "policy_node", "scene_publisher": "scene_publisher", "causeway_recorder": "recorder",
-         "xarm_driver": "xarm_driver", "causeway_status_monitor": "status_monitor"}
-OPERATORS = ["causeway_instruct", "causeway_arm", "causeway_scene_teach"]
+         "xarm_driver": "xarm_driver", "causeway_status_monitor": "status_monitor", "tag_localizer": "tag_localizer"}
+OPERATORS = ["causeway_instruct", "causeway_arm", "causeway_scene_teach", "causeway_calibrate"]
 # Granted for the other configuration of a node than the one this test runs: policy_node with the
 # own driver (gripper_interface:=trajectory) publishes the gripper's JTC topic instead of calling
 # xarm_ros2's GripperCommand action.
@@ -86,6 +87,8 @@ def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
                               {"robot_ip": "192.0.2.10", "api_factory": "causeway_ros.xarm_api_double:RecordingXArmAPI"},
                               tmp_path / "run" / "logs", env))
     procs.append(node_process("causeway_ros", "status_monitor", {}, tmp_path / "run" / "logs", env))
+    # the other source of /causeway/objects (objects:=tags), on the camera's own topics
+    procs.append(node_process("causeway_ros", "tag_localizer", {}, tmp_path / "run" / "logs", env))
     for p in procs:
         assert ["--enclave", ENCLAVES[p.name]] == p.argv[p.argv.index("--ros-args") + 1:][:2], p.argv
     # The operator's verbs, which wait for their peers long enough to be seen in the graph.
@@ -95,7 +98,9 @@ def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
                  subprocess.Popen([causeway, "arm", "status", "--node", "/xarm_driver_absent", "--timeout", "60"],
                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
                  subprocess.Popen([causeway, "scene", "teach", "bowl", "--file", str(tmp_path / "scene.yaml"),
-                                   "--timeout", "60"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
+                                   "--timeout", "60"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT),
+                 subprocess.Popen([causeway, "calibrate", "extrinsics", "--timeout", "60", "--dry-run"], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)]
     context = rclpy.Context()
     rclpy.init(context=context)
     try:

@@ -34,6 +34,9 @@ class FakeRobot:
         self.publish = {"joints": True, "front": True, "wrist": True, "objects": True}
         self.joint_stamp_offset_s = 0.0  # < 0: /joint_states stamped that far in the past (a replayed bag)
         self.image_stamp_offset_s = 0.0  # < 0: camera frames stamped that far in the past (frames delivered late)
+        # not None: object poses carry ObjectPoses.measured stamps this far from now (tag_localizer;
+        # < 0: last seen that long ago); None: no measured stamps (ground truth, a scene file)
+        self.objects_measured_offset_s: float | None = None
         # malformed messages in place of the good ones: joints "nan" | "names" (joint3 missing) |
         # "lengths" (fewer positions than names); images "size" (data shorter than height*step) |
         # "encoding" (mono16)
@@ -104,6 +107,10 @@ class FakeRobot:
             pose.orientation.w = 1.0
             objs.names.append(name)
             objs.poses.append(pose)
+            if self.objects_measured_offset_s is not None:
+                from rclpy.duration import Duration
+
+                objs.measured.append((self.node.get_clock().now() + Duration(seconds=self.objects_measured_offset_s)).to_msg())
         self.objects_pub.publish(objs)
 
     def _on_arm(self, msg) -> None:

@@ -48,6 +48,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, help="Ray address (default: start Ray on this machine)")
     p.add_argument("--device", default="cpu", help="torch device of the policy (cpu, cuda, cuda:1, ...)")
     p.add_argument("--gain-profile", default=None)
+    p.add_argument("--objects", default="ground_truth", choices=("ground_truth", "tags"),
+                   help="object poses the controller steers by: the sim's, or tag_localizer's from the AprilTags "
+                        "(eval/objects.py)")
     p.add_argument("--initial-states", type=int, default=None)
     p.add_argument("--rollouts", type=int, default=None)
     p.add_argument("--target-horizon", type=int, default=None, help="steps after the switch, and from scratch")
@@ -236,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     where = args.backend if args.backend == "serial" else f"{args.backend} x{min(args.workers, max(1, len(pending)))}"
     print(f"[eval] {n_done} already done, running {len(pending)} on {where} ({args.device})", flush=True)
     context = ContextSpec(bundle=str(args.bundle), label=args.label, config=config, device=args.device,
-                          gain_profile=args.gain_profile)
+                          gain_profile=args.gain_profile, objects=args.objects)
     counter = {"n": 0, "errors": 0}
 
     def sink(spec, result):

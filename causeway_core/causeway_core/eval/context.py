@@ -21,13 +21,15 @@ from causeway_core.eval.config import EvalConfig
 class ContextSpec:
     """bundle: policy bundle folder; label: name of the policy in the results (e.g. "flow");
     config: the evaluation config; device: torch device for the policy; gain_profile: override
-    of causeway.yaml's profile (None: the bundle's)."""
+    of causeway.yaml's profile (None: the bundle's); objects: where the controller's object poses
+    come from (eval.objects: ground_truth, or tags — the robot's tag_localizer)."""
 
     bundle: str
     label: str
     config: EvalConfig
     device: str = "cpu"
     gain_profile: str | None = None
+    objects: str = "ground_truth"
 
 
 @dataclass
@@ -47,6 +49,7 @@ class EvalContext:
     state_normaliser: Any = None  # (mean, std) of observation.state, eval.handoff.state_normaliser
     provenance: dict = dataclasses.field(default_factory=dict)  # bundle_digest, code_digest, target_rule
     notes: tuple[str, ...] = ()
+    tag_objects: Any = None  # eval.objects.TagObjects when spec.objects == "tags"
 
     @property
     def config(self) -> EvalConfig:
@@ -118,8 +121,17 @@ def build_context(spec: ContextSpec) -> EvalContext:
                        dev_untrained=is_dev_bundle(spec.bundle), state_normaliser=state_normaliser(spec.bundle),
                        provenance={"bundle_digest": bundle_digest(spec.bundle), "code_digest": code_digest(),
                                    "target_rule": sorted({t.rule for e in bundle.reentry.values()
-                                                          for t in e.targets.targets.values()})},
-                       notes=tuple(notes))
+                                                          for t in e.targets.targets.values()}),
+                                   **({} if spec.objects == "ground_truth" else {"objects": spec.objects})},
+                       notes=tuple(notes), tag_objects=_object_source(spec.objects, world))
+
+
+def _object_source(objects: str, world):
+    from causeway_core.eval.objects import SOURCES, TagObjects
+
+    if objects not in SOURCES:
+        raise ValueError(f"objects {objects!r}: choose from {list(SOURCES)}")
+    return TagObjects(world) if objects == "tags" else None
 
 
 _CACHE: dict[ContextSpec, EvalContext] = {}

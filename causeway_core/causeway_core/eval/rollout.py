@@ -66,7 +66,9 @@ def seed_everything(seed: int) -> None:
     np.random.seed(seed % (2**32))
 
 
-def robot_observation(world_obs: dict):
+def robot_observation(world_obs: dict, object_positions: dict | None = None):
+    """The controller's observation of a world observation; ``object_positions`` in place of the
+    sim's ground truth (eval.objects.TagObjects)."""
     from causeway_core.observation import RobotObservation
 
     q = np.asarray(world_obs["joint_positions"], dtype=float)
@@ -74,7 +76,8 @@ def robot_observation(world_obs: dict):
         joint_positions=q[:6],
         gripper_closure=float(world_obs["gripper"]),
         images=world_obs.get("images", {}),
-        object_positions={n: p for n, (p, _q) in world_obs["objects"].items()},
+        object_positions=(object_positions if object_positions is not None
+                          else {n: p for n, (p, _q) in world_obs["objects"].items()}),
         stamp=float(world_obs["time"]),
     )
 
@@ -134,7 +137,8 @@ class Driver:
         world = self.world
         need_plan = self.chunk is None or self.k >= min(self.n, len(self.chunk))
         wobs = self.camera.observe(images=need_plan)
-        ro = robot_observation(wobs)
+        tags = self.ctx.tag_objects
+        ro = robot_observation(wobs, tags.positions(wobs) if tags is not None else None)
         decision = self.controller.observe(ro)
         if decision is not None:
             self.phases.append(decision.phase.value)
@@ -253,6 +257,8 @@ def start_bare(spec: TrialSpec, ctx, task: str, seed: int | None = None) -> Driv
     scratch, the A phase of a switch, the source rollout of a diagnostic)."""
     seed_everything(spec.seed if seed is None else seed)
     ctx.world.reset(task, spec.init_index, spec.rollout, render=False)
+    if ctx.tag_objects is not None:
+        ctx.tag_objects.reset()
     controller, _ = build_controller(ctx, "bare")
     controller.instruct(ctx.library[task].instruction)
     return Driver(ctx, controller)

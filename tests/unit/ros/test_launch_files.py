@@ -4,7 +4,7 @@ Each file is run with stand-ins for ``launch`` / ``launch_ros`` that record what
 arguments (names, defaults, choices), its nodes (package, executable, parameters, condition). The
 names it imports must be ones Jazzy's launch exports, and every node must be an executable a
 package here installs. robot.launch.py starts scene_publisher on the committed scene file when
-``objects`` is ``scene`` (the default)."""
+``objects`` is ``scene`` (the default), tag_localizer when it is ``tags``."""
 
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def test_robot_launch_starts_the_scene_publisher_on_the_scene_file_by_default(mo
     from causeway_core.scene import load_scene
 
     stubs, args, nodes = _run(LAUNCH / "robot.launch.py", monkeypatch)
-    assert set(args) == {"policy", "driver", "record", "objects", "scene_file"}
+    assert set(args) == {"policy", "driver", "record", "objects", "scene_file", "tag_image_topic"}
     assert args["objects"]["default_value"] == "scene" and "scene" in args["objects"]["choices"]
     scene_file = Path(args["scene_file"]["default_value"])
     assert scene_file == hardware_config_dir() / "config" / "scene.yaml"
@@ -115,16 +115,25 @@ def test_robot_launch_starts_the_scene_publisher_on_the_scene_file_by_default(mo
     cond = pub["condition"]
     assert type(cond).__name__ == "IfCondition"
     assert cond.args == (stubs["launch.substitutions"].EqualsSubstitution(lc("objects"), "scene"),)
-    assert set(nodes) == {"policy_node", "xarm_driver", "recorder", "scene_publisher"}
+    assert set(nodes) == {"policy_node", "xarm_driver", "recorder", "scene_publisher", "tag_localizer"}
+    tags = nodes["tag_localizer"]
+    assert tags["condition"].args == (stubs["launch.substitutions"].EqualsSubstitution(lc("objects"), "tags"),)
+    assert tags["parameters"] == [{"image_topic": lc("tag_image_topic")}]
+    assert args["tag_image_topic"]["default_value"] == "/camera/front/image_raw"
 
 
-def test_sim_launch_can_run_the_scene_publisher_in_place_of_the_ground_truth(monkeypatch):
+def test_sim_launch_can_run_the_scene_publisher_or_the_tag_localizer_in_place_of_the_ground_truth(monkeypatch):
     stubs, args, nodes = _run(LAUNCH / "sim.launch.py", monkeypatch)
     subs = stubs["launch.substitutions"]
     lc = subs.LaunchConfiguration
-    assert args["objects"]["default_value"] == "ground_truth" and set(args["objects"]["choices"]) == {"ground_truth", "scene"}
+    assert args["objects"]["default_value"] == "ground_truth"
+    assert set(args["objects"]["choices"]) == {"ground_truth", "scene", "tags"}
     sim = nodes["sim_node"]["parameters"][0]
-    assert sim["ground_truth_objects"] == subs.NotEqualsSubstitution(lc("objects"), "scene")
+    assert sim["ground_truth_objects"] == subs.EqualsSubstitution(lc("objects"), "ground_truth")
+    assert sim["tag_stream_rate_hz"] == subs.PythonExpression(["2.0 if '", lc("objects"), "' == 'tags' else 0.0"])
+    tags = nodes["tag_localizer"]
+    assert tags["condition"].args == (subs.EqualsSubstitution(lc("objects"), "tags"),)
+    assert tags["parameters"] == [{"image_topic": "/camera/front_hd/image_raw", "use_sim_time": True}]
     pub = nodes["scene_publisher"]
     assert pub["condition"].args == (subs.EqualsSubstitution(lc("objects"), "scene"),)
     assert pub["parameters"] == [{"scene_file": lc("scene_file"), "use_sim_time": True}]
