@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.scene import QUAT_NORM_TOLERANCE
+from causeway_core.scene import number_list, unit_quaternion
 from causeway_core.tags import (Detection, TagLayout, quat_from_rotation, rotation_from_quat, tag_corners,
                                 transform)
 
@@ -74,13 +74,7 @@ class CameraCalibration:
 
 
 def _numbers(value, n: int, where: str) -> np.ndarray:
-    if (not isinstance(value, (list, tuple)) or len(value) != n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise CalibrationError(f"{where} must be a list of {n} numbers, got {value!r}")
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise CalibrationError(f"{where} has a non-finite entry: {value!r}")
-    return arr
+    return number_list(value, n, where, CalibrationError)
 
 
 def _camera(name: str, c, where: str) -> CameraCalibration:
@@ -89,9 +83,7 @@ def _camera(name: str, c, where: str) -> CameraCalibration:
         raise CalibrationError(f"{where}: camera {name!r} needs {sorted(keys)}")
     if c["parent"] not in PARENTS:
         raise CalibrationError(f"{where}: camera {name!r}: parent {c['parent']!r} is not one of {list(PARENTS)}")
-    q = _numbers(c["orientation"], 4, f"{where}: {name}.orientation")
-    if abs(float(np.linalg.norm(q)) - 1.0) > QUAT_NORM_TOLERANCE:
-        raise CalibrationError(f"{where}: {name}.orientation {q.tolist()} is not a unit quaternion")
+    q = unit_quaternion(c["orientation"], f"{where}: {name}.orientation", CalibrationError)
     width, height = c["width"], c["height"]
     if any(isinstance(v, bool) or not isinstance(v, int) or v <= 0 for v in (width, height)):
         raise CalibrationError(f"{where}: {name}: width and height must be positive integers (px)")
@@ -100,7 +92,7 @@ def _camera(name: str, c, where: str) -> CameraCalibration:
         raise CalibrationError(f"{where}: {name}.K is not a pinhole camera matrix: {K.reshape(9).tolist()}")
     return CameraCalibration(name, str(c["parent"]),
                              transform(_numbers(c["position"], 3, f"{where}: {name}.position"),
-                                       rotation_from_quat(q / np.linalg.norm(q))),
+                                       rotation_from_quat(q)),
                              int(width), int(height), K, _numbers(c["D"], 5, f"{where}: {name}.D"),
                              c.get("reprojection_rms_px"))
 

@@ -92,15 +92,26 @@ def scene_bounds(safety=None) -> tuple[tuple[float, float], ...]:
     return (tuple(ws.x), tuple(ws.y), (TABLE_Z - TABLE_SLACK_M, float(ws.z[1])))
 
 
-def _vector(value, n: int, where: str) -> np.ndarray:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SceneError(f"{where} must be a list of {n} numbers, got {value!r}")
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        raise SceneError(f"{where} must be a list of {n} numbers, got {value!r}")
+def number_list(value, n: int, where: str, error: type[ValueError] = SceneError) -> np.ndarray:
+    """``value`` as n finite floats; ``error`` (naming ``where``) for anything else — the check every
+    calibration file of the cell makes (scene, tags, cameras)."""
+    if (not isinstance(value, (list, tuple)) or len(value) != n
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise error(f"{where} must be a list of {n} numbers, got {value!r}")
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
-        raise SceneError(f"{where} has a non-finite entry: {value!r}")
+        raise error(f"{where} has a non-finite entry: {value!r}")
     return arr
+
+
+def unit_quaternion(value, where: str, error: type[ValueError] = SceneError) -> np.ndarray:
+    """``value`` (x, y, z, w) normalised; ``error`` when its norm is off 1 by more than
+    :data:`QUAT_NORM_TOLERANCE` (a typo, a missing digit)."""
+    q = number_list(value, 4, f"{where} (x, y, z, w)", error)
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+        raise error(f"{where} {q.tolist()} is not a unit quaternion (norm {norm:.6f}, tolerance {QUAT_NORM_TOLERANCE})")
+    return q / norm
 
 
 def parse_object(name: str, entry, where: str, known: Iterable[str], bounds) -> ObjectPose:
@@ -115,17 +126,13 @@ def parse_object(name: str, entry, where: str, known: Iterable[str], bounds) -> 
     extra = sorted(set(entry) - {"position", "orientation"})
     if extra:
         raise SceneError(f"{where}: object {name!r} has unknown fields {extra}")
-    p = _vector(entry["position"], 3, f"{where}: {name}.position")
-    q = _vector(entry["orientation"], 4, f"{where}: {name}.orientation (x, y, z, w)")
-    norm = float(np.linalg.norm(q))
-    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
-        raise SceneError(f"{where}: {name}.orientation {q.tolist()} is not a unit quaternion (norm {norm:.6f}, "
-                         f"tolerance {QUAT_NORM_TOLERANCE})")
+    p = number_list(entry["position"], 3, f"{where}: {name}.position")
+    q = unit_quaternion(entry["orientation"], f"{where}: {name}.orientation")
     for axis, v, (lo, hi) in zip("xyz", p, bounds):
         if not lo <= v <= hi:
             raise SceneError(f"{where}: {name}.position {p.tolist()} is outside the workspace: {axis} = {v:.4f} m "
                              f"not in [{lo}, {hi}] (safety.yaml workspace; z from the table)")
-    return ObjectPose(p, q / norm)
+    return ObjectPose(p, q)
 
 
 def _read(path: Path):

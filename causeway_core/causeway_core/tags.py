@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.scene import QUAT_NORM_TOLERANCE, library_objects
+from causeway_core.scene import library_objects, number_list, unit_quaternion
 
 __all__ = ["Detection", "TagError", "TagLayout", "TagMount", "detect_tags", "load_tag_layout",
            "rotation_from_quat", "quat_from_rotation", "tag_corners", "tag_pose_candidates", "tag_pose_in_camera",
@@ -100,16 +100,6 @@ class TagLayout:
         return {m.id: m for m in (*self.objects.values(), *self.reference)}
 
 
-def _number_list(value, n: int, where: str) -> np.ndarray:
-    if (not isinstance(value, (list, tuple)) or len(value) != n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise TagError(f"{where} must be a list of {n} numbers, got {value!r}")
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise TagError(f"{where} has a non-finite entry: {value!r}")
-    return arr
-
-
 def _mount(entry, where: str, obj: str | None) -> TagMount:
     if not isinstance(entry, Mapping):
         raise TagError(f"{where} must be a mapping with id, size, position, orientation, got {entry!r}")
@@ -123,12 +113,9 @@ def _mount(entry, where: str, obj: str | None) -> TagMount:
         raise TagError(f"{where}: id must be an integer >= 0, got {tag_id!r}")
     if isinstance(size, bool) or not isinstance(size, (int, float)) or not np.isfinite(size) or size <= 0:
         raise TagError(f"{where}: size must be a positive number of metres, got {size!r}")
-    p = _number_list(entry["position"], 3, f"{where}.position")
-    q = _number_list(entry["orientation"], 4, f"{where}.orientation (x, y, z, w)")
-    norm = float(np.linalg.norm(q))
-    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
-        raise TagError(f"{where}.orientation {q.tolist()} is not a unit quaternion (norm {norm:.6f})")
-    return TagMount(int(tag_id), float(size), transform(p, rotation_from_quat(q / norm)), obj)
+    p = number_list(entry["position"], 3, f"{where}.position", TagError)
+    q = unit_quaternion(entry["orientation"], f"{where}.orientation", TagError)
+    return TagMount(int(tag_id), float(size), transform(p, rotation_from_quat(q)), obj)
 
 
 def load_tag_layout(path: str | Path | None = None, library=None) -> TagLayout:

@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import Pose
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from causeway_msgs.msg import ObjectPoses
+from causeway_ros.node_main import spin_node
 
 OBJECTS_TOPIC = "/causeway/objects"
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -74,22 +73,7 @@ class ScenePublisher(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        try:
-            node = ScenePublisher()
-        except (ParameterException, ValueError, FileNotFoundError) as exc:
-            print(f"scene_publisher: refusing to start: {exc}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(ScenePublisher, "scene_publisher", argv)
 
 
 if __name__ == "__main__":

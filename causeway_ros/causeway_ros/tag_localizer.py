@@ -26,15 +26,14 @@ import sys
 from collections import Counter
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
 from causeway_msgs.msg import ObjectPoses
+from causeway_ros.node_main import spin_node
 from causeway_ros.parameters import read_only_descriptor
 
 OBJECTS_TOPIC = "/causeway/objects"
@@ -182,22 +181,7 @@ class TagLocalizerNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        try:
-            node = TagLocalizerNode()
-        except (ParameterException, ValueError, FileNotFoundError) as exc:
-            print(f"tag_localizer: refusing to start: {exc}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(TagLocalizerNode, "tag_localizer", argv)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Fixtures of the ROS integration tests: a development policy bundle."""
+"""Fixtures of the ROS integration tests: a development policy bundle, a ROS client node."""
 
 from __future__ import annotations
 
@@ -16,3 +16,20 @@ def dev_bundle(tmp_path_factory):
     from causeway_core.eval.demos import make_dev_bundle
 
     return make_dev_bundle(tmp_path_factory.mktemp("bundle") / "dev-flow", head="flow", init_indices=range(3))
+
+
+@pytest.fixture
+def ros_client(ros_env):
+    """(node, executor) of the test process on the test's isolated ROS domain."""
+    import rclpy
+    import rclpy.executors
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("test_client", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)

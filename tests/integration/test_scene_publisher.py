@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from support.ros_process import spin_until, stop
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
@@ -28,40 +30,6 @@ SCENE = {"frame_id": "link_base", "objects": {
     "plate": {"position": [0.27, 0.29, 0.012], "orientation": [0.0, 0.0, 0.7071068, 0.7071068]},
     "button": {"position": [0.28, -0.115, 0.05], "orientation": [0.0, 0.0, 0.0, 1.0]},
 }}
-
-
-def _spin_until(executor, predicate, timeout):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
-
-
-@pytest.fixture
-def ros_client(ros_env):
-    import rclpy
-    import rclpy.executors
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("test_scene_client", context=ctx)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=ctx)
-
-
-def _stop(proc):
-    proc.send_signal(2)
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def test_scene_publisher_latches_and_republishes_the_file(ros_env, ros_client, tmp_path):
@@ -80,7 +48,7 @@ def test_scene_publisher_latches_and_republishes_the_file(ros_env, ros_client, t
         # The policy node's subscription (reliable, volatile, depth 10) sees the periodic messages.
         live: list[tuple[float, ObjectPoses]] = []
         node.create_subscription(ObjectPoses, "/causeway/objects", lambda m: live.append((time.monotonic(), m)), 10)
-        assert _spin_until(executor, lambda: len(live) >= 6, 30), (tmp_path / "scene_publisher.log").read_text()
+        assert spin_until(executor, lambda: len(live) >= 6, 30), (tmp_path / "scene_publisher.log").read_text()
         msg = live[-1][1]
         assert list(msg.names) == ["bowl", "plate", "button"]
         by_name = dict(zip(msg.names, msg.poses))
@@ -96,11 +64,11 @@ def test_scene_publisher_latches_and_republishes_the_file(ros_env, ros_client, t
         node.create_subscription(ObjectPoses, "/causeway/objects", late.append,
                                  QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                             durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        assert _spin_until(executor, lambda: len(late) >= 1, 10)
+        assert spin_until(executor, lambda: len(late) >= 1, 10)
         assert list(late[0].names) == ["bowl", "plate", "button"]
         assert proc.poll() is None
     finally:
-        _stop(proc)
+        stop(proc)
         log.close()
 
 
@@ -142,13 +110,13 @@ def test_the_sim_without_ground_truth_objects_takes_the_scene_publishers(ros_env
         joints, objects = [], []
         node.create_subscription(JointState, "/joint_states", joints.append, qos_profile_sensor_data)
         node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
-        assert _spin_until(executor, lambda: len(joints) >= 150 and len(objects) >= 5, 60), \
+        assert spin_until(executor, lambda: len(joints) >= 150 and len(objects) >= 5, 60), \
             (tmp_path / "sim_node.log").read_text()  # 3 s of sim at 50 Hz: sim_node alone would have sent 30
         assert all(list(m.names) == ["bowl", "plate", "button"] for m in objects)
         assert all(m.poses[0].position.x == pytest.approx(0.41) for m in objects)
     finally:
         for proc in procs:
-            _stop(proc)
+            stop(proc)
         for log in logs:
             log.close()
 
@@ -177,7 +145,7 @@ def test_scene_teach_writes_the_tcp_position_from_the_sim(ros_env, ros_client, t
         node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
         arm = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory",
                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        assert _spin_until(executor, lambda: len(joints) > 5 and objects and arm.get_subscription_count() > 0, 60), \
+        assert spin_until(executor, lambda: len(joints) > 5 and objects and arm.get_subscription_count() > 0, 60), \
             (tmp_path / "sim_node.log").read_text()
         bowl = dict(zip(objects[-1].names, objects[-1].poses))["bowl"].position
         bowl = np.array([bowl.x, bowl.y, bowl.z])
@@ -195,7 +163,7 @@ def test_scene_teach_writes_the_tcp_position_from_the_sim(ros_env, ros_client, t
             q = np.array(joints[-1].position[:6])
             return np.max(np.abs(q - ik.q)) < 2e-3 and np.max(np.abs(joints[-1].velocity[:6])) < 1e-3
 
-        assert _spin_until(executor, settled, 60), f"arm at {joints[-1].position[:6]}, wanted {ik.q}"
+        assert spin_until(executor, settled, 60), f"arm at {joints[-1].position[:6]}, wanted {ik.q}"
         q_meas = np.array(joints[-1].position[:6])
 
         out = subprocess.run([sys.executable, "-m", "causeway_core.cli", "scene", "teach", "bowl", "--file", str(scene)],
@@ -215,7 +183,7 @@ def test_scene_teach_writes_the_tcp_position_from_the_sim(ros_env, ros_client, t
                              env=ros_env, capture_output=True, text=True, timeout=60)
         assert out.returncode == 2 and "unknown object 'cup'" in out.stderr, out
     finally:
-        _stop(sim)
+        stop(sim)
         log.close()
 
 
@@ -259,6 +227,6 @@ def test_the_policy_node_holds_without_object_poses_and_moves_with_the_scene_pub
     finally:
         robot.close()
         if publisher is not None:
-            _stop(publisher)
-        _stop(policy)
+            stop(publisher)
+        stop(policy)
         policy_log.close()

@@ -10,11 +10,12 @@ calibration file stops the node at start with the reason."""
 from __future__ import annotations
 
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from support.ros_process import spin_until, stop
 
 REPO = Path(__file__).resolve().parents[2]
 INSTALL = REPO / "ros2_ws" / "install"
@@ -24,41 +25,6 @@ SIM_NODE = INSTALL / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
 pytestmark = [pytest.mark.ros]
 
 
-def _spin_until(executor, predicate, timeout):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
-
-
-@pytest.fixture
-def ros_client(ros_env):
-    import rclpy
-    import rclpy.executors
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("test_tag_client", context=ctx)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=ctx)
-
-
-def _stop(proc):
-    proc.send_signal(2)
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
-@pytest.mark.sim
 def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_client, tmp_path):
     from causeway_msgs.msg import ObjectPoses
     from sim_bridge.world import SimWorld
@@ -78,7 +44,7 @@ def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_cli
     try:
         got: list[ObjectPoses] = []
         node.create_subscription(ObjectPoses, "/causeway/objects", got.append, 10)
-        assert _spin_until(executor, lambda: got and len(got[-1].names) == 6, 90), \
+        assert spin_until(executor, lambda: got and len(got[-1].names) == 6, 90), \
             (tmp_path / "tag_localizer.log").read_text() + (tmp_path / "sim_node.log").read_text()
         msg = got[-1]
         assert sorted(msg.names) == sorted(truth)
@@ -95,7 +61,7 @@ def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_cli
         assert procs[0].poll() is None and procs[1].poll() is None
     finally:
         for proc in procs:
-            _stop(proc)
+            stop(proc)
         for log in logs:
             log.close()
 
@@ -117,14 +83,14 @@ def test_without_camera_info_the_localizer_publishes_nothing(ros_env, ros_client
         images, objects = [], []
         node.create_subscription(Image, "/camera/front_hd/image_raw", images.append, 1)
         node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
-        assert _spin_until(executor, lambda: len(images) >= 4, 90), (tmp_path / "sim_node.log").read_text()
-        _spin_until(executor, lambda: False, 2.0)
+        assert spin_until(executor, lambda: len(images) >= 4, 90), (tmp_path / "sim_node.log").read_text()
+        spin_until(executor, lambda: False, 2.0)
         assert objects == []
         log = (tmp_path / "tag_localizer.log").read_text()
         assert "[no_camera_info]" in log, log
     finally:
         for proc in procs:
-            _stop(proc)
+            stop(proc)
         for log in logs:
             log.close()
 
