@@ -11,7 +11,7 @@ the front camera's localization stream (``--size`` px, the sim_node's /camera/fr
   and the cob are carried), one frame every ``--every`` policy steps; an occluded tag is a miss.
 
 Position error: ‖p − p_true‖; yaw error: |yaw − yaw_true| wrapped to (−180°, 180°]. Prints a
-table and, with ``--json F``, writes the per-object statistics.
+table; ``--json F`` writes the per-object statistics, ``--png F`` a plot of them.
 """
 
 from __future__ import annotations
@@ -112,11 +112,38 @@ def measure(size: int = 1600, every: int = 5, max_steps: int = 400, tasks=TASKS)
         world.close()
 
 
+def plot(report: dict, path: str) -> None:
+    """Median and max position error per object, static and moving, against the 5 / 15 mm targets."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(report["static"])
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    x = np.arange(len(names))
+    for i, key in enumerate(("static", "moving")):
+        med = [report[key][n]["position_mm"].get("median", np.nan) for n in names]
+        top = [report[key][n]["position_mm"].get("max", np.nan) for n in names]
+        ax.bar(x + (i - 0.5) * 0.38, top, 0.36, color=("#9ecae1", "#fdae6b")[i], label=f"{key}: max")
+        ax.bar(x + (i - 0.5) * 0.38, med, 0.36, color=("#3182bd", "#e6550d")[i], label=f"{key}: median")
+    ax.axhline(5, color="k", lw=0.8, ls="--")
+    ax.axhline(15, color="k", lw=0.8, ls=":")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("position error (mm)")
+    ax.set_title(f"AprilTag localization vs the twin's ground truth ({report['size_px']} px)", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="causeway bench tag_localization", description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=int, default=1600, help="localization stream width = height [px]")
     parser.add_argument("--every", type=int, default=5, help="moving: one frame every N policy steps")
     parser.add_argument("--json", default=None, help="write the statistics here")
+    parser.add_argument("--png", default=None, help="plot the position errors here")
     args = parser.parse_args(argv)
     report = measure(args.size, args.every)
     c = report["calibration"]
@@ -134,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=1)
+    if args.png:
+        plot(report, args.png)
     return 0
 
 
