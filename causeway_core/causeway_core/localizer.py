@@ -38,7 +38,7 @@ class LocalizerConfig:
     smoothing: float = 0.5  # weight of a new measurement in the exponential filter (1 = none)
     max_jump_m: float = 0.05  # a measurement farther than this from the tracked pose is refused ...
     jump_confirm_frames: int = 3  # ... unless this many consecutive frames agree on the new place
-    stale_after_s: float = 1.0  # a pose not measured for longer is flagged stale
+    stale_after_s: float = 2.0  # a pose not measured for longer is flagged stale (safety.yaml's stale_objects_s)
     max_edge_residual_px: float = 0.4  # clean tags in the sim: median 0.14, max 0.29 px
 
     def __post_init__(self):

@@ -11,7 +11,8 @@ ages; the policy node holds when the write steers by a pose older than its ``sta
 Objects never seen are absent (the policy node holds with ``missing_objects`` when it needs them).
 
 Intrinsics: the camera's ``camera_info`` (``camera_info_source: topic``), or the calibration file's
-for cameras that publish none (``file``). Bad input is refused with a reason, never turned into a
+for cameras that publish none (``file``: the node then serves them on the camera_info topic, stamped
+as each frame, for the recorder and other readers). Bad input is refused with a reason, never turned into a
 pose: no ``camera_info`` yet, an image whose size differs from its intrinsics, an unknown encoding,
 and per tag the causes of ``causeway_core.localizer`` (duplicate tag, outside the workspace, a jump
 > ``max_jump_m``), all counted and logged (throttled).
@@ -47,14 +48,16 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
                                                "/camera/front_hd/image_raw)"),
     ("camera_info_topic", "", "its intrinsics ('' = the image topic's sibling camera_info)"),
     ("camera", "front", "the camera's name in camera_calibration.yaml (its pose in link_base)"),
-    ("camera_info_source", "topic", "topic: intrinsics from camera_info; file: from camera_calibration.yaml"),
+    ("camera_info_source", "topic", "topic: intrinsics from camera_info; file: from camera_calibration.yaml, "
+                                    "served on the camera_info topic"),
     ("tags_file", "", "tag layout ('' = hardware_config/config/tags.yaml)"),
     ("calibration_file", "", "camera calibration ('' = hardware_config/config/camera_calibration.yaml)"),
     ("rate_hz", 10.0, "publication rate of /causeway/objects"),
     ("smoothing", 0.5, "weight of a new measurement in the exponential filter (1 = none)"),
     ("max_jump_m", 0.05, "a measurement farther than this from the tracked pose is refused ..."),
     ("jump_confirm_frames", 3, "... unless this many consecutive frames agree on the new place"),
-    ("stale_after_s", 1.0, "an object not measured for longer is logged as stale"),
+    ("stale_after_s", 2.0, "an object not measured for longer is logged as stale (the policy node's own "
+                           "threshold, stale_objects_ms, decides its holds)"),
 )
 BOUNDS = {"rate_hz": (0.1, 100.0), "smoothing": (0.01, 1.0), "max_jump_m": (0.001, 1.0),
           "jump_confirm_frames": (1, 100), "stale_after_s": (0.05, 60.0)}
@@ -74,6 +77,18 @@ def image_gray(msg: Image) -> np.ndarray:
         return img[:, :, 0]
     weights = np.array([0.299, 0.587, 0.114] if msg.encoding == "rgb8" else [0.114, 0.587, 0.299])
     return (img @ weights).round().astype(np.uint8)
+
+
+def camera_info_message(width: int, height: int, K: np.ndarray, D: np.ndarray) -> CameraInfo:
+    """CameraInfo of a calibration file's intrinsics (plumb_bob, no rectification)."""
+    info = CameraInfo()
+    info.width, info.height = int(width), int(height)
+    info.distortion_model = "plumb_bob"
+    info.d = [float(v) for v in np.asarray(D, dtype=float).reshape(-1)]
+    info.k = [float(v) for v in np.asarray(K, dtype=float).reshape(9)]
+    info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    info.p = [*info.k[:3], 0.0, *info.k[3:6], 0.0, *info.k[6:], 0.0]
+    return info
 
 
 def _stamp(t: float) -> Time:
@@ -111,8 +126,12 @@ class TagLocalizerNode(Node):
         self.refused: Counter = Counter()  # frames refused, by cause
         self.frames = 0
         self.create_subscription(Image, image_topic, self._on_image, FRAME_QOS)
+        self.info_pub = None
         if self.intrinsics is None:
             self.create_subscription(CameraInfo, info_topic, self._on_info, FRAME_QOS)
+        else:  # serve the file's intrinsics for a camera that publishes none
+            self.info_pub = self.create_publisher(CameraInfo, info_topic, qos_profile_sensor_data)
+            self.info_msg = camera_info_message(*self.intrinsics)
         self.pub = self.create_publisher(ObjectPoses, OBJECTS_TOPIC, OBJECTS_QOS)
         self.create_timer(1.0 / float(p("rate_hz")), self.publish_now)
         self._stale_logged: set[str] = set()
@@ -151,6 +170,9 @@ class TagLocalizerNode(Node):
             return
         from causeway_core.tags import detect_tags
 
+        if self.info_pub is not None:
+            self.info_msg.header = msg.header
+            self.info_pub.publish(self.info_msg)
         stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
         outcome = self.localizer.update(detect_tags(gray, self.layout.family), self.calibration.pose, K, D, stamp)
         self.frames += 1
@@ -162,8 +184,9 @@ class TagLocalizerNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         tracks = self.localizer.poses(now)
         stale = {n for n, t in tracks.items() if t.stale}
-        for name in sorted(stale - self._stale_logged):
-            self.get_logger().warning(f"{name}: not seen for {now - tracks[name].last_seen:.1f} s (stale)")
+        if stale - self._stale_logged:
+            self.get_logger().warning(f"not seen for over {self.localizer.config.stale_after_s:.1f} s (stale): "
+                                      f"{', '.join(sorted(stale))}", throttle_duration_sec=5.0)
         self._stale_logged = stale
         if not tracks:
             return

@@ -133,6 +133,7 @@
       <profiles>
         <profile ns="/" node="tag_localizer">
           <topics publish="ALLOW">
+            <topic>/camera/front/camera_info</topic>
             <topic>/causeway/objects</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>

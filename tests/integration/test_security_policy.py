@@ -65,7 +65,10 @@ OPERATORS = ["causeway_instruct", "causeway_arm", "causeway_scene_teach", "cause
 # Granted for the other configuration of a node than the one this test runs: policy_node with the
 # own driver (gripper_interface:=trajectory) publishes the gripper's JTC topic instead of calling
 # xarm_ros2's GripperCommand action.
-ALTERNATIVES = {("policy_node", "publish", "/xarm_gripper_traj_controller/joint_trajectory")}
+# tag_localizer with camera_info_source:=file serves the calibration file's intrinsics instead of
+# subscribing to them.
+ALTERNATIVES = {("policy_node", "publish", "/xarm_gripper_traj_controller/joint_trajectory"),
+                ("tag_localizer", "publish", "/camera/front/camera_info")}
 
 
 def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):

@@ -95,6 +95,40 @@ def test_without_camera_info_the_localizer_publishes_nothing(ros_env, ros_client
             log.close()
 
 
+@pytest.mark.sim
+def test_intrinsics_from_the_calibration_file_are_served_and_used(ros_env, ros_client, tmp_path):
+    """camera_info_source:=file (a camera without camera_info): the file's intrinsics, served on the
+    camera_info topic with each frame's stamp, and the objects localized with them."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import CameraInfo
+
+    from causeway_core.camera_calibration import load_camera_calibration
+    from causeway_msgs.msg import ObjectPoses
+
+    front = load_camera_calibration()["front"]
+    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
+    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "ground_truth_objects:=false",
+                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
+             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
+                               "-p", "camera_info_topic:=/served/camera_info", "-p", "camera_info_source:=file",
+                               "-p", "use_sim_time:=true"], env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
+    node, executor = ros_client
+    try:
+        infos, objects = [], []
+        node.create_subscription(CameraInfo, "/served/camera_info", infos.append, qos_profile_sensor_data)
+        node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
+        assert spin_until(executor, lambda: infos and objects and len(objects[-1].names) == 6, 90), \
+            (tmp_path / "tag_localizer.log").read_text()
+        assert (infos[-1].width, infos[-1].height) == (front.width, front.height)
+        np.testing.assert_allclose(np.reshape(infos[-1].k, (3, 3)), front.K)
+        assert infos[-1].header.stamp.sec + infos[-1].header.stamp.nanosec > 0  # the frame's stamp
+    finally:
+        for proc in procs:
+            stop(proc)
+        for log in logs:
+            log.close()
+
+
 def test_a_camera_missing_from_the_calibration_stops_the_node(ros_env, tmp_path):
     out = subprocess.run([str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=wrist"], env=ros_env,
                          capture_output=True, text=True, timeout=60)
