@@ -56,10 +56,10 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # As ros2_control's joint_state_broadcaster (system default QoS): a default subscriber receives it,
 # and a best-effort one (the policy node's) does too.
-# The localizer's stream: one frame is megabytes; keep only the newest, delivered whole.
-TAG_STREAM_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 JOINT_STATE_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
+# The localizer's stream: one frame is megabytes; keep only the newest, delivered whole.
+TAG_STREAM_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("task", "button", "scene layout / initial-state family (button, plate, shelf, corn)"),
