@@ -276,6 +276,75 @@ def test_nan_chunks_hold_the_arm_and_the_node_lives(dev_bundle, ros_env, tmp_pat
     assert code == 0, log.read_text()[-3000:]
 
 
+def _faulty_bundle(dev_bundle: Path, tmp_path: Path, adapter: str) -> Path:
+    bundle = tmp_path / f"{adapter}-bundle"
+    shutil.copytree(dev_bundle, bundle)
+    meta = yaml.safe_load((bundle / "causeway.yaml").read_text())
+    meta["adapter"] = f"support.nan_policy:{adapter}"
+    (bundle / "causeway.yaml").write_text(yaml.safe_dump(meta))
+    return bundle
+
+
+def _outside_envelope(robot: FakeRobot) -> list[str]:
+    """Motion commands whose first point moves a joint farther from the joints measured at receipt
+    than safety.yaml's max_joint_step_rad (the envelope's bound on one command)."""
+    import numpy as np
+
+    from causeway_core.safety import SafetyConfig
+
+    limit = SafetyConfig.load().max_joint_step_rad
+    bad = []
+    for (_, m), q in zip(robot.arm_cmds, robot.arm_q):
+        step = float(np.max(np.abs(np.asarray(m.points[0].positions) - q)))
+        if step > limit + 1e-9:
+            bad.append(f"{step:.3f} rad")
+    return bad
+
+
+def test_a_decode_that_raises_holds_and_the_node_recovers(dev_bundle, ros_env, tmp_path):
+    """The first decodes raise (a CUDA error, a bug): each one holds the arm (bad_chunk, counted,
+    logged), nothing moves, the node lives; once decodes succeed, motion resumes."""
+    from support.nan_policy import RAISES
+
+    bundle = _faulty_bundle(dev_bundle, tmp_path, "raising_decoder")
+    log = tmp_path / "policy_node.log"
+    proc = start_node(bundle, ros_env, log, initial_instruction="press the button")
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 3 or proc.poll() is not None, 240), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        assert robot.rejections().get("bad_chunk", 0) >= RAISES, robot.rejections()
+        holds = robot.holds(0)
+        assert holds and holds[0][0] < robot.moves(0)[0][0], "no hold before the first motion"
+        assert log.read_text().count("injected decode failure") >= RAISES
+        assert not _outside_envelope(robot)
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
+def test_a_decode_slower_than_its_chunk_holds_between_chunks_and_skips_late_actions(dev_bundle, ros_env, tmp_path):
+    """Every decode takes longer than the chunk before it lasts: the chunk runs out, the arm holds
+    (bad_chunk "chunk ran out"), the next chunk skips the actions whose time has passed, and no
+    command leaves the envelope."""
+    bundle = _faulty_bundle(dev_bundle, tmp_path, "slow_decoder")
+    log = tmp_path / "policy_node.log"
+    proc = start_node(bundle, ros_env, log, initial_instruction="press the button")
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: (robot.rejections().get("bad_chunk", 0) >= 2 and len(robot.moves(0)) >= 3)
+                                or proc.poll() is not None, 240), log.read_text()
+        assert proc.poll() is None, log.read_text()
+        assert "chunk ran out" in log.read_text()
+        assert any(s.skipped_actions > 0 for s in robot.statuses), [s.skipped_actions for s in robot.statuses]
+        assert not _outside_envelope(robot)
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
 def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, ros_env, tmp_path):
     """The own xArm driver reports a latched fault on /diagnostics: the policy node holds the arm
     (cause driver_fault, counted) and decodes nothing until the driver's status is OK again (the
