@@ -17,7 +17,8 @@ Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_li
 ``stale_images``, ``missing_objects``, ``stale_objects`` (the pose the write steers by was measured
 too long ago), ``stopped``, ``bad_chunk``, ``ik_failed``,
 ``unknown_instruction`` (an instruction naming no task, where the node holds on it),
-``driver_fault`` (the arm's driver reports a latched fault on /diagnostics).
+``driver_fault`` (the arm's driver reports a latched fault on /diagnostics), ``competing_publisher``
+(a second publisher of /joint_states, or another publisher of the commands the node sends).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ CAUSES = (
     "ik_failed",
     "unknown_instruction",
     "driver_fault",
+    "competing_publisher",
 )
 
 

@@ -25,7 +25,11 @@ stale joint states or images, while the write steers by an object pose measured 
 ``stale_objects_ms`` (tag_localizer's stamps; cause ``stale_objects``), on an IK target that did not converge, on an instruction that names no task (``unknown_instruction: hold``,
 the default; ``bare`` runs the bare policy on it, as the sim's islands study does), on a non-finite chunk, when the chunk runs out,
 between ``~/stop`` and ``~/resume``, and while the own xArm driver's /diagnostics status is not OK (a
-latched fault or motion disabled: cause ``driver_fault``, until ``causeway arm enable``). Every rejection is counted in /causeway/status and logged once per
+latched fault or motion disabled: cause ``driver_fault``, until ``causeway arm enable``), and while the
+graph has a second publisher of /joint_states or another publisher of the arm (or gripper) command
+topic (``competing_publisher``: a joint_state_publisher GUI, a replay with ``--live``, a second
+policy; checked once a second — the node neither trusts mixed joint states nor fights another
+commander). Every rejection is counted in /causeway/status and logged once per
 cause.
 """
 
@@ -195,6 +199,7 @@ class PolicyNode(Node):
         self._stopped = False
         self._unknown_hold = False  # the instruction names no task and unknown_instruction is hold
         self._driver_fault: str | None = None  # the driver's last non-OK diagnostics message
+        self._competing: str | None = None  # a second /joint_states publisher or another commander (graph check)
         self._holding_reason: str | None = None
         self._last_message = ""
         self._chunks = 0
@@ -223,6 +228,7 @@ class PolicyNode(Node):
         self.create_service(Trigger, "~/resume", self._on_resume)
         self.create_timer(self.dt, self._control_tick)
         self.create_timer(1.0 / float(p("status_rate_hz")), lambda: self._publish_status())
+        self.create_timer(1.0, self._check_publishers)
         self._inference = threading.Thread(target=self._inference_loop, name="causeway-inference", daemon=True)
         self._inference.start()
         first = str(p("initial_instruction"))
@@ -303,6 +309,28 @@ class PolicyNode(Node):
             elif before is not None and ok:
                 self.get_logger().info("driver OK again: resuming")
                 self._request_plan()
+
+    def _check_publishers(self) -> None:
+        """``competing_publisher``: more than one publisher of /joint_states, or a publisher of the
+        arm / gripper command topics besides this node (the graph, once a second)."""
+        found = []
+        n = self.count_publishers("/joint_states")
+        if n > 1:
+            found.append(f"{n} publishers on /joint_states")
+        topics = [self.arm_pub.topic_name] + ([self.gripper.publisher.topic_name]
+                                              if isinstance(self.gripper, TrajectoryGripper) else [])
+        for topic in topics:
+            others = self.count_publishers(topic) - 1
+            if others > 0:
+                found.append(f"{others} other publisher(s) on {topic}")
+        before, self._competing = self._competing, "; ".join(found) or None
+        if self._competing and not before:
+            self.get_logger().error(f"{self._competing}: holding until the graph has one of each")
+        elif before and not self._competing:
+            self.get_logger().info("one publisher of each again: resuming")
+            with self._lock:
+                self._cursor = None  # re-plan from where the arm is
+            self._request_plan()
 
     def _on_instruction(self, msg: String) -> None:
         self._apply_instruction(msg.data)
@@ -417,6 +445,10 @@ class PolicyNode(Node):
         if driver_fault is not None:
             self._hold("driver_fault", f"xarm_driver: {driver_fault}")
             return
+        competing = self._competing
+        if competing is not None:
+            self._hold("competing_publisher", competing)
+            return
         obs = self._snapshot()
         if obs is None:
             return
@@ -485,7 +517,8 @@ class PolicyNode(Node):
             if not self._plan_requested.wait(timeout=0.1):
                 continue
             self._plan_requested.clear()
-            if self._stopped or self.controller.instruction is None or self._unknown_hold or self._driver_fault:
+            if (self._stopped or self.controller.instruction is None or self._unknown_hold or self._driver_fault
+                    or self._competing):
                 self._plan_done()
                 continue
             obs = self._snapshot()

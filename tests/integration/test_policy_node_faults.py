@@ -345,6 +345,41 @@ def test_a_decode_slower_than_its_chunk_holds_between_chunks_and_skips_late_acti
     assert code == 0, log.read_text()[-3000:]
 
 
+def test_a_second_joint_state_publisher_or_commander_holds_until_it_leaves(dev_bundle, ros_env, tmp_path):
+    """A second publisher appears on /joint_states (a joint_state_publisher GUI, a live replay), then
+    another on the arm's command topic (a second commander): each holds the arm (competing_publisher,
+    counted) with no motion while it is there, and motion resumes once it is gone."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log, initial_instruction="press the button")
+    robot = FakeRobot()
+    try:
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 3 or proc.poll() is not None, 180), log.read_text()
+        for topic, kind in (("/joint_states", JointState), ("/xarm6_traj_controller/joint_trajectory", JointTrajectory)):
+            before = robot.rejections().get("competing_publisher", 0)
+            intruder = robot.node.create_publisher(kind, topic, qos_profile_sensor_data)
+            t_in = time.monotonic()
+            assert robot.spin_until(lambda: robot.rejections().get("competing_publisher", 0) > before, 10), \
+                (topic, robot.rejections())
+            assert robot.holds(t_in), f"{topic}: no hold"
+            robot.spin_for(0.3)  # commands already in flight when the node saw the intruder
+            t_held = time.monotonic()
+            robot.spin_for(1.5)
+            assert not robot.moves(t_held), f"{topic}: motion beside a second publisher"
+            robot.node.destroy_publisher(intruder)
+            t_out = time.monotonic()
+            assert robot.spin_until(lambda: len(robot.moves(t_out)) >= 3, 60), f"{topic}: did not resume"
+        assert "competing_publisher" in log.read_text() or "publishers on /joint_states" in log.read_text()
+        assert proc.poll() is None, log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
 def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, ros_env, tmp_path):
     """The own xArm driver reports a latched fault on /diagnostics: the policy node holds the arm
     (cause driver_fault, counted) and decodes nothing until the driver's status is OK again (the
