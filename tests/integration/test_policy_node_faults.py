@@ -380,6 +380,43 @@ def test_a_second_joint_state_publisher_or_commander_holds_until_it_leaves(dev_b
     assert code == 0, log.read_text()[-3000:]
 
 
+def test_a_node_killed_mid_run_sends_nothing_and_restarts_idle(dev_bundle, ros_env, tmp_path):
+    """SIGKILL mid-motion: no command after it; a restarted node (robot parameters: no initial
+    instruction) holds nothing and moves nothing until an operator instructs it, then plans from
+    the measured joints, inside the envelope."""
+    import signal
+
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log)
+    robot = FakeRobot()
+    second = None
+    try:
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 5, 120), log.read_text()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        t_kill = time.monotonic()
+        robot.spin_for(0.5)
+        n_after_kill, n_status = len(robot.arm_cmds), len(robot.statuses)
+        assert all(t <= t_kill + 0.2 for t, _ in robot.arm_cmds), "a command after the node was killed"
+        log2 = tmp_path / "policy_node_restarted.log"
+        second = start_node(dev_bundle, ros_env, log2)
+        assert robot.spin_until(lambda: any(s.mode == "idle" for s in robot.statuses[n_status:])
+                                or second.poll() is not None, 180), log2.read_text()
+        robot.spin_for(2.0)
+        assert len(robot.arm_cmds) == n_after_kill, "the restarted node commanded the arm before any instruction"
+        t = time.monotonic()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 120), log2.read_text()
+        assert not _outside_envelope(robot)
+        assert second.poll() is None, log2.read_text()
+    finally:
+        robot.close()
+        code = stop(second) if second is not None else 0
+    assert code == 0, log2.read_text()[-3000:]
+
+
 def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, ros_env, tmp_path):
     """The own xArm driver reports a latched fault on /diagnostics: the policy node holds the arm
     (cause driver_fault, counted) and decodes nothing until the driver's status is OK again (the
