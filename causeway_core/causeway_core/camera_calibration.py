@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.scene import number_list, unit_quaternion
+from causeway_core.scene import UniqueKeyLoader, number_list, unit_quaternion
 from causeway_core.tags import (Detection, TagLayout, quat_from_rotation, rotation_from_quat, tag_corners,
                                 transform)
 
@@ -107,7 +107,7 @@ def load_camera_calibration(path: str | Path | None = None) -> dict[str, CameraC
     if not path.is_file():
         raise CalibrationError(f"no camera calibration {path}: run `causeway calibrate extrinsics`")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise CalibrationError(f"{path}: not YAML: {exc}") from exc
     if not isinstance(data, Mapping) or not isinstance(data.get("cameras"), Mapping):

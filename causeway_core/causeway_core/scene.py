@@ -12,7 +12,7 @@ the robot, whose dataset carries joints only)::
 
 Object names are the task library's (``tasks.yaml``: every task's manipulated object and
 destination). A file is refused, with the object and field named, when it names an unknown object,
-misses a field, has a non-finite number, a quaternion whose norm is off 1 by more than
+misses a field, names an object twice, has a non-finite number, a quaternion whose norm is off 1 by more than
 :data:`QUAT_NORM_TOLERANCE` (it is normalised when within), or a position outside the workspace
 box of ``safety.yaml`` — in x and y; in z from the table (z = 0, safety.yaml) to the box's top,
 since an object's centre on the table lies below the TCP's floor. Never a silently wrong pose.
@@ -31,8 +31,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-__all__ = ["FRAME_ID", "QUAT_NORM_TOLERANCE", "TABLE_Z", "ObjectPose", "Scene", "SceneError",
-           "library_objects", "load_scene", "load_overrides", "scene_bounds", "taught", "write_scene"]
+__all__ = ["FRAME_ID", "QUAT_NORM_TOLERANCE", "TABLE_Z", "ObjectPose", "Scene", "SceneError", "UniqueKeyLoader",
+           "library_objects", "load_scene", "load_overrides", "number_list", "scene_bounds", "taught",
+           "unit_quaternion", "write_scene"]
 
 FRAME_ID = "link_base"
 #: |‖q‖ − 1| above this is an error (a typo, a missing digit); below it the quaternion is normalised.
@@ -45,6 +46,19 @@ TABLE_SLACK_M = 0.005
 
 class SceneError(ValueError):
     """A scene file that must not be used; the message names the file, object and field."""
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a key given twice in one mapping: the cell's files name objects
+    as keys, and an object given twice would otherwise keep its last entry silently."""
+
+    def construct_mapping(self, node, deep=False):
+        keys = [self.construct_object(k, deep=deep) for k, _ in node.value]
+        twice = sorted({str(k) for k in keys if keys.count(k) > 1})
+        if twice:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{', '.join(twice)} given twice in one mapping", node.start_mark)
+        return super().construct_mapping(node, deep=deep)
 
 
 @dataclass(frozen=True)
@@ -139,7 +153,7 @@ def _read(path: Path):
     if not path.is_file():
         raise SceneError(f"no scene file {path}")
     try:
-        return yaml.safe_load(path.read_text())
+        return yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise SceneError(f"{path}: not YAML: {exc}") from exc
 

@@ -3,8 +3,9 @@
 The layout (``hardware_config/config/tags.yaml``) gives, per object of the task library, one tag
 (id, edge of its black square ``size`` [m], and the tag's frame in the object's frame), and the
 reference tags fixed to the table with their poses in ``link_base`` (camera calibration). A file is
-refused, with the entry named, when it names an unknown object or family, uses one id twice, gives
-one object two tags, has a non-positive size, a non-unit quaternion or a non-finite number.
+refused, with the entry named, when it names an unknown object or family, uses one id twice or an id
+the family lacks, gives one object two tags (a key twice), has a non-positive size, a non-unit
+quaternion or a non-finite number.
 
 Detection is OpenCV's AprilTag 36h11 decoder (``cv2.aruco``), corners refined on the
 square's edges (:func:`refine_corners`); a tag's
@@ -21,14 +22,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.scene import library_objects, number_list, unit_quaternion
+from causeway_core.scene import UniqueKeyLoader, library_objects, number_list, unit_quaternion
 
 __all__ = ["Detection", "TagError", "TagLayout", "TagMount", "detect_tags", "load_tag_layout",
            "rotation_from_quat", "quat_from_rotation", "tag_corners", "tag_pose_candidates", "tag_pose_in_camera",
            "transform"]
 
-#: families this module decodes (OpenCV's dictionary of each).
-FAMILIES = ("tag36h11",)
+#: families this module decodes, and how many ids each has.
+FAMILIES = {"tag36h11": 587}
 
 
 class TagError(ValueError):
@@ -128,7 +129,7 @@ def load_tag_layout(path: str | Path | None = None, library=None) -> TagLayout:
     if not path.is_file():
         raise TagError(f"no tag layout {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise TagError(f"{path}: not YAML: {exc}") from exc
     if not isinstance(data, Mapping) or set(data) - {"family", "objects", "reference"} or "objects" not in data:
@@ -136,6 +137,7 @@ def load_tag_layout(path: str | Path | None = None, library=None) -> TagLayout:
     family = data.get("family", "tag36h11")
     if family not in FAMILIES:
         raise TagError(f"{path}: family {family!r} is not one of {list(FAMILIES)}")
+    n_ids = FAMILIES[family]
     known = library_objects(library)
     if not isinstance(data["objects"], Mapping) or not data["objects"]:
         raise TagError(f"{path}: objects must map object names to their tags")
@@ -151,6 +153,8 @@ def load_tag_layout(path: str | Path | None = None, library=None) -> TagLayout:
     seen: dict[int, str] = {}
     for m in (*objects.values(), *reference):
         owner = m.object or "a reference tag"
+        if m.id >= n_ids:
+            raise TagError(f"{path}: tag id {m.id} ({owner}) does not exist in {family} (ids 0..{n_ids - 1})")
         if m.id in seen:
             raise TagError(f"{path}: tag id {m.id} is used twice ({seen[m.id]} and {owner}): "
                            "two tags would claim one pose")

@@ -115,3 +115,12 @@ def test_per_episode_overrides(tmp_path):
         load_overrides(_write(tmp_path, {"episodes": {"first": {}}}, "b1.yaml"))
     with pytest.raises(SceneError, match="episode 2: unknown object 'cup'"):
         load_overrides(_write(tmp_path, {"episodes": {2: {"cup": GOOD["objects"]["bowl"]}}}, "b2.yaml"))
+
+
+def test_an_object_given_twice_is_refused(tmp_path):
+    path = tmp_path / "scene.yaml"
+    path.write_text("frame_id: link_base\nobjects:\n"
+                    "  bowl: {position: [0.42, 0.10, 0.022], orientation: [0, 0, 0, 1]}\n"
+                    "  bowl: {position: [0.30, 0.10, 0.022], orientation: [0, 0, 0, 1]}\n")
+    with pytest.raises(SceneError, match="bowl given twice in one mapping"):
+        load_scene(path)

@@ -96,6 +96,18 @@ def test_a_bad_layout_is_refused_with_the_entry_named(tmp_path, change, words):
     assert words in str(info.value), str(info.value)
 
 
+def test_an_object_given_two_tags_or_an_id_the_family_lacks_is_refused(tmp_path):
+    path = tmp_path / "tags.yaml"
+    text = open(load_tag_layout().path).read()
+    bowl = next(line for line in text.splitlines() if line.strip().startswith("bowl:"))
+    path.write_text(text.replace(bowl, bowl + "\n" + bowl.replace("id: 1,", "id: 7,")))
+    with pytest.raises(TagError, match="bowl given twice in one mapping"):
+        load_tag_layout(path)
+    path.write_text(text.replace("id: 25,", "id: 600,"))
+    with pytest.raises(TagError, match="tag id 600 .* does not exist in tag36h11"):
+        load_tag_layout(path)
+
+
 def test_calibration_file_round_trips_and_refuses_bad_entries(tmp_path):
     cam = CameraCalibration("front", "link_base", CAMERA, W, W, K, np.zeros(5), 0.25)
     path = tmp_path / "camera_calibration.yaml"
