@@ -15,7 +15,7 @@ SCRIPTS = [e for e in distribution("causeway_ros").entry_points if e.group == "c
 
 def test_the_package_declares_its_nodes():
     assert sorted(e.name for e in SCRIPTS) == ["policy_node", "recorder", "scene_publisher", "status_monitor",
-                                               "xarm_driver"]
+                                               "tag_localizer", "xarm_driver"]
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda e: e.name)
