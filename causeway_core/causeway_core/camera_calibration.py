@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from causeway_core.scene import UniqueKeyLoader, number_list, unit_quaternion
+from causeway_core.scene import number_list, read_yaml, unit_quaternion
 from causeway_core.tags import (Detection, TagLayout, quat_from_rotation, rotation_from_quat, tag_corners,
                                 transform)
 
@@ -104,12 +104,7 @@ def load_camera_calibration(path: str | Path | None = None) -> dict[str, CameraC
 
         path = config_file("camera_calibration.yaml")
     path = Path(path)
-    if not path.is_file():
-        raise CalibrationError(f"no camera calibration {path}: run `causeway calibrate extrinsics`")
-    try:
-        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f"{path}: not YAML: {exc}") from exc
+    data = read_yaml(path, f"no camera calibration {path}: run `causeway calibrate extrinsics`", CalibrationError)
     if not isinstance(data, Mapping) or not isinstance(data.get("cameras"), Mapping):
         raise CalibrationError(f"{path}: a camera calibration is a mapping with cameras: {{name: camera}}")
     return {str(n): _camera(str(n), c, str(path)) for n, c in data["cameras"].items()}

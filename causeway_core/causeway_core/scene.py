@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 __all__ = ["FRAME_ID", "QUAT_NORM_TOLERANCE", "TABLE_Z", "ObjectPose", "Scene", "SceneError", "UniqueKeyLoader",
-           "library_objects", "load_scene", "load_overrides", "number_list", "scene_bounds", "taught",
+           "library_objects", "load_scene", "load_overrides", "number_list", "read_yaml", "scene_bounds", "taught",
            "unit_quaternion", "write_scene"]
 
 FRAME_ID = "link_base"
@@ -149,13 +149,19 @@ def parse_object(name: str, entry, where: str, known: Iterable[str], bounds) -> 
     return ObjectPose(p, q)
 
 
-def _read(path: Path):
+def read_yaml(path: Path, missing: str, error: type[ValueError] = SceneError):
+    """The YAML at ``path`` (keys unique: :class:`UniqueKeyLoader`); ``error`` with ``missing``
+    when there is no such file, and when it is not YAML."""
     if not path.is_file():
-        raise SceneError(f"no scene file {path}")
+        raise error(missing)
     try:
         return yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
-        raise SceneError(f"{path}: not YAML: {exc}") from exc
+        raise error(f"{path}: not YAML: {exc}") from exc
+
+
+def _read(path: Path):
+    return read_yaml(path, f"no scene file {path}")
 
 
 def _objects(data, where: str, known, bounds) -> dict[str, ObjectPose]:

@@ -20,9 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from causeway_core.scene import UniqueKeyLoader, library_objects, number_list, unit_quaternion
+from causeway_core.scene import library_objects, number_list, read_yaml, unit_quaternion
 
 __all__ = ["Detection", "TagError", "TagLayout", "TagMount", "detect_tags", "load_tag_layout",
            "rotation_from_quat", "quat_from_rotation", "tag_corners", "tag_pose_candidates", "tag_pose_in_camera",
@@ -126,12 +125,7 @@ def load_tag_layout(path: str | Path | None = None, library=None) -> TagLayout:
 
         path = config_file("tags.yaml")
     path = Path(path)
-    if not path.is_file():
-        raise TagError(f"no tag layout {path}")
-    try:
-        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader
-    except yaml.YAMLError as exc:
-        raise TagError(f"{path}: not YAML: {exc}") from exc
+    data = read_yaml(path, f"no tag layout {path}", TagError)
     if not isinstance(data, Mapping) or set(data) - {"family", "objects", "reference"} or "objects" not in data:
         raise TagError(f"{path}: a tag layout is a mapping with family, objects and (optional) reference")
     family = data.get("family", "tag36h11")

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from support.ros_process import spin_until
+
 REPO = Path(__file__).resolve().parents[2]
 SIM_NODE = REPO / "ros2_ws" / "install" / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
 
@@ -33,15 +35,6 @@ def sim_node(ros_env, tmp_path):
     except subprocess.TimeoutExpired:
         proc.kill()
     log.close()
-
-
-def _spin_until(executor, predicate, timeout):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        executor.spin_once(timeout_sec=0.05)
-        if predicate():
-            return True
-    return False
 
 
 def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
@@ -75,7 +68,7 @@ def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     reset = node.create_client(ResetSim, "/sim_node/reset")
     try:
-        assert _spin_until(executor, lambda: len(joints) > 5 and len(images) >= 2, 60), \
+        assert spin_until(executor, lambda: len(joints) > 5 and len(images) >= 2, 60), \
             (tmp_path / "sim_node.log").read_text()
         names = list(joints[-1].name)
         assert names == ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint"]
@@ -89,7 +82,7 @@ def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
         target[0] += 0.3
         msg = JointTrajectory(joint_names=names[:6])
         msg.points = [JointTrajectoryPoint(positions=[float(x) for x in target], time_from_start=Duration(sec=1, nanosec=500_000_000))]
-        assert _spin_until(executor, lambda: arm.get_subscription_count() > 0, 10)
+        assert spin_until(executor, lambda: arm.get_subscription_count() > 0, 10)
         arm.publish(msg)
         t_cmd = clocks[-1]
         mid = []
@@ -98,13 +91,13 @@ def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
             if clocks[-1] - t_cmd < 0.75:
                 mid.append(q[0])
             return abs(q[0] - target[0]) < 0.01 and clocks[-1] - t_cmd > 1.6
-        assert _spin_until(executor, reached, 60), f"joint1 at {joints[-1].position[0]}, wanted {target[0]}"
+        assert spin_until(executor, reached, 60), f"joint1 at {joints[-1].position[0]}, wanted {target[0]}"
         assert any(q0[0] + 0.03 < v < target[0] - 0.03 for v in mid), "no interpolated intermediate positions"
         assert np.max(np.abs(np.array(joints[-1].position[1:6]) - q0[1:6])) < 0.01
 
         # Images at the configured 5 Hz (sim time): count frames over a stretch of sim clock.
         n0, c0 = len(images), clocks[-1]
-        assert _spin_until(executor, lambda: clocks[-1] - c0 >= 2.0, 60)
+        assert spin_until(executor, lambda: clocks[-1] - c0 >= 2.0, 60)
         rate = (len(images) - n0) / (clocks[-1] - c0)
         assert 3.5 <= rate <= 6.5, f"front camera at {rate:.2f} Hz of sim time, configured 5"
 
@@ -113,10 +106,10 @@ def test_sim_node_follows_trajectory_images_and_reset(sim_node, tmp_path):
         before = clocks[-1]
         bowl_before = dict(zip(objects[-1].names, objects[-1].poses))["bowl"].position
         fut = reset.call_async(ResetSim.Request(task="corn", init_index=5, seed=3))
-        assert _spin_until(executor, fut.done, 30)
+        assert spin_until(executor, fut.done, 30)
         assert fut.result().success, fut.result().message
-        assert _spin_until(executor, lambda: statuses and statuses[-1]["task"] == "corn", 30)
-        assert _spin_until(executor, lambda: abs(joints[-1].position[0] - q0[0]) < 0.01, 30)
+        assert spin_until(executor, lambda: statuses and statuses[-1]["task"] == "corn", 30)
+        assert spin_until(executor, lambda: abs(joints[-1].position[0] - q0[0]) < 0.01, 30)
         bowl_after = dict(zip(objects[-1].names, objects[-1].poses))["bowl"].position
         assert abs(bowl_after.x - bowl_before.x) + abs(bowl_after.y - bowl_before.y) > 1e-4
         assert min(np.diff(clocks)) >= 0 and clocks[-1] > before
@@ -170,11 +163,11 @@ def test_sim_node_follows_jtc_rules_and_a_hold_stops_the_arm(sim_node, tmp_path)
 
     def sim_wait(seconds):
         t0 = clocks[-1]
-        assert _spin_until(executor, lambda: clocks[-1] - t0 >= seconds, 60)
+        assert spin_until(executor, lambda: clocks[-1] - t0 >= seconds, 60)
 
     try:
-        assert _spin_until(executor, lambda: len(joints) > 5 and clocks, 60), (tmp_path / "sim_node.log").read_text()
-        assert _spin_until(executor, lambda: arm.get_subscription_count() > 0, 10)
+        assert spin_until(executor, lambda: len(joints) > 5 and clocks, 60), (tmp_path / "sim_node.log").read_text()
+        assert spin_until(executor, lambda: arm.get_subscription_count() > 0, 10)
         q0 = q()
         target = q0 + np.r_[0.6, 0, 0, 0, 0, 0]
         arm.publish(traj(ARM_JOINTS, target, 3.0))  # 0.2 rad/s on joint1
@@ -191,7 +184,7 @@ def test_sim_node_follows_jtc_rules_and_a_hold_stops_the_arm(sim_node, tmp_path)
         assert np.abs(v).max() < 0.01, f"arm still moving after the hold: {v}"
         assert np.abs(q() - q_hold).max() < 0.01, (q(), q_hold)
         assert q()[0] < target[0] - 0.2
-        assert _spin_until(executor, lambda: statuses and statuses[-1]["rejected_trajectories"]["arm"] == 3, 10), \
+        assert spin_until(executor, lambda: statuses and statuses[-1]["rejected_trajectories"]["arm"] == 3, 10), \
             statuses[-1:]
         assert "Empty trajectory received." in (tmp_path / "sim_node.log").read_text()
     finally:
@@ -217,7 +210,7 @@ def test_sim_node_joint_states_are_reliable_like_joint_state_broadcaster(sim_nod
     node.create_subscription(JointState, "/joint_states", reliable.append, 10)  # rclpy's default: reliable
     node.create_subscription(JointState, "/joint_states", best_effort.append, qos_profile_sensor_data)
     try:
-        assert _spin_until(executor, lambda: len(reliable) >= 20 and len(best_effort) >= 20, 60), \
+        assert spin_until(executor, lambda: len(reliable) >= 20 and len(best_effort) >= 20, 60), \
             (len(reliable), len(best_effort), (tmp_path / "sim_node.log").read_text())
         (info,) = [i for i in node.get_publishers_info_by_topic("/joint_states") if i.node_name == "sim_node"]
         assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
