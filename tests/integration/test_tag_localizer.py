@@ -129,6 +129,40 @@ def test_intrinsics_from_the_calibration_file_are_served_and_used(ros_env, ros_c
             log.close()
 
 
+@pytest.mark.sim
+def test_calibrate_extrinsics_from_a_live_stream_writes_the_cameras_pose(ros_env, tmp_path):
+    """``causeway calibrate extrinsics`` as on the robot — frames and camera_info from topics (the
+    sim's stream) — writes a pose within 3 mm / 0.2 deg of the MuJoCo camera's."""
+    import math
+    import sys
+
+    from causeway_core.camera_calibration import load_camera_calibration
+    from sim_bridge.world import SimWorld
+
+    world = SimWorld(render=False)
+    world.reset("button", 0, 0)
+    truth = world.camera_pose("front")
+    world.close()
+    log = open(tmp_path / "sim_node.log", "w")
+    sim = subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "tag_stream_rate_hz:=2.0"],
+                           env=ros_env, stdout=log, stderr=subprocess.STDOUT)
+    out_file = tmp_path / "camera_calibration.yaml"
+    try:
+        causeway = str(Path(sys.executable).parent / "causeway")
+        out = subprocess.run([causeway, "calibrate", "extrinsics", "--image-topic", "/camera/front_hd/image_raw",
+                              "--frames", "3", "--timeout", "90", "--file", str(out_file)],
+                             env=ros_env, capture_output=True, text=True, timeout=180)
+    finally:
+        stop(sim)
+        log.close()
+    assert out.returncode == 0, out.stdout + out.stderr
+    front = load_camera_calibration(out_file)["front"]
+    d = np.linalg.inv(truth) @ front.pose
+    assert np.linalg.norm(d[:3, 3]) < 0.003, d[:3, 3]
+    assert math.degrees(math.acos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 0.2
+    assert (front.width, front.height) == (1600, 1600) and "/camera/front_hd/image_raw" in out_file.read_text()
+
+
 def test_a_camera_missing_from_the_calibration_stops_the_node(ros_env, tmp_path):
     out = subprocess.run([str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=wrist"], env=ros_env,
                          capture_output=True, text=True, timeout=60)
