@@ -1,4 +1,5 @@
-"""The ``main`` of the stack's single-threaded nodes (scene_publisher, tag_localizer)."""
+"""The ``main`` of the stack's nodes that spin on rclpy's default executor (policy_node, scene_publisher,
+tag_localizer)."""
 
 from __future__ import annotations
 

@@ -42,8 +42,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import rclpy
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
@@ -58,6 +56,7 @@ from causeway_core.observation import RobotObservation
 from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
 from causeway_ros import ros_conversions as conv
 from causeway_ros.gripper_command import INTERFACES, ActionGripper, TrajectoryGripper
+from causeway_ros.node_main import spin_node
 from causeway_ros.parameters import read_only_descriptor
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -417,9 +416,11 @@ class PolicyNode(Node):
         """Why the object the write steers by is too old to steer by ('' when it is not): its pose was
         measured (ObjectPoses.measured) longer ago than stale_objects_ms. Poses that do not age (ground
         truth, a scene file) and objects nothing steers by (the bare policy drives) never hold."""
-        now = self._now()
         with self._lock:
             measured = dict(self._objects_measured)
+        if not measured:  # poses that do not age: nothing to check (no FK on the control tick)
+            return ""
+        now = self._now()
         for name in self.controller.objects_in_use(obs):
             if name in measured and now - measured[name] > self.stale_object_s:
                 return (f"{name!r} last measured {now - measured[name]:.1f} s ago (> {self.stale_object_s:.1f} s): "
@@ -614,24 +615,7 @@ class PolicyNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        try:
-            node = PolicyNode()
-        except (ParameterException, ValueError) as exc:  # a parameter out of range, a bad bundle: say which
-            print(f"policy_node: refusing to start: {exc}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    except rclpy.executors.ExternalShutdownException:
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(PolicyNode, "policy_node", argv)
 
 
 if __name__ == "__main__":

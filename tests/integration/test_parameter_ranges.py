@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from support.ros_process import stop
+
 REPO = Path(__file__).resolve().parents[2]
 LIB = REPO / "ros2_ws" / "install"
 
@@ -83,9 +85,5 @@ def test_running_sim_node_reports_ranges_and_refuses_changes(ros_env, tmp_path):
         executor.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        proc.send_signal(2)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
         log.close()

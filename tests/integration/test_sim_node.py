@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support.ros_process import spin_until
+from support.ros_process import spin_until, stop
 
 REPO = Path(__file__).resolve().parents[2]
 SIM_NODE = REPO / "ros2_ws" / "install" / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
@@ -29,11 +29,7 @@ def sim_node(ros_env, tmp_path):
         env=ros_env, stdout=log, stderr=subprocess.STDOUT,
     )
     yield proc
-    proc.send_signal(2)
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+    stop(proc)
     log.close()
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support.ros_process import spin_until, stop
+from support.ros_process import running, spin_until
 
 REPO = Path(__file__).resolve().parents[2]
 INSTALL = REPO / "ros2_ws" / "install"
@@ -23,8 +23,21 @@ TAG_LOCALIZER = INSTALL / "causeway_ros" / "lib" / "causeway_ros" / "tag_localiz
 SIM_NODE = INSTALL / "sim_bridge" / "lib" / "sim_bridge" / "sim_node"
 
 pytestmark = [pytest.mark.ros]
+STREAM = ["-p", "render:=false", "-p", "ground_truth_objects:=false", "-p", "tag_stream_rate_hz:=2.0"]
 
 
+def sim_node(*params: str) -> list[str]:
+    """sim_node without ground truth, publishing the 2 Hz localization stream."""
+    return [str(SIM_NODE), "--ros-args", *STREAM, *params]
+
+
+def localizer(*params: str) -> list[str]:
+    """tag_localizer on that stream, on sim time."""
+    return [str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
+            "-p", "use_sim_time:=true", *params]
+
+
+@pytest.mark.sim
 def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_client, tmp_path):
     from causeway_msgs.msg import ObjectPoses
     from sim_bridge.world import SimWorld
@@ -34,14 +47,9 @@ def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_cli
     world.reset("plate", 3, 0)
     truth = world.object_poses()
     world.close()
-    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
-    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "task:=plate", "-p", "init_index:=3",
-                               "-p", "render:=false", "-p", "ground_truth_objects:=false",
-                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
-             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
-                               "-p", "use_sim_time:=true"], env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
     node, executor = ros_client
-    try:
+    with running({"sim_node": sim_node("-p", "task:=plate", "-p", "init_index:=3"), "tag_localizer": localizer()},
+                 ros_env, tmp_path) as procs:
         got: list[ObjectPoses] = []
         node.create_subscription(ObjectPoses, "/causeway/objects", got.append, 10)
         assert spin_until(executor, lambda: got and len(got[-1].names) == 6, 90), \
@@ -58,12 +66,7 @@ def test_tag_localizer_publishes_the_sims_objects_from_its_tags(ros_env, ros_cli
             assert q[0] == 0.0 and q[1] == 0.0 and abs(np.linalg.norm(q) - 1) < 1e-9  # upright: yaw only
             age = now - (measured.sec + 1e-9 * measured.nanosec)
             assert 0.0 <= age < 1.5, f"{name} measured {age:.2f} s before the message (2 Hz stream)"
-        assert procs[0].poll() is None and procs[1].poll() is None
-    finally:
-        for proc in procs:
-            stop(proc)
-        for log in logs:
-            log.close()
+        assert all(proc.poll() is None for proc in procs.values())
 
 
 @pytest.mark.sim
@@ -72,27 +75,18 @@ def test_without_camera_info_the_localizer_publishes_nothing(ros_env, ros_client
     from causeway_msgs.msg import ObjectPoses
     from sensor_msgs.msg import Image
 
-    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
-    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "ground_truth_objects:=false",
-                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
-             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
-                               "-p", "camera_info_topic:=/nobody/camera_info", "-p", "use_sim_time:=true"],
-                              env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
     node, executor = ros_client
-    try:
+    with running({"sim_node": sim_node(), "tag_localizer": localizer("-p", "camera_info_topic:=/nobody/camera_info")},
+                 ros_env, tmp_path):
         images, objects = [], []
         node.create_subscription(Image, "/camera/front_hd/image_raw", images.append, 1)
         node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
         assert spin_until(executor, lambda: len(images) >= 4, 90), (tmp_path / "sim_node.log").read_text()
+        # the localizer sees frames too (its subscription may match after the test's): it refuses them
+        log = tmp_path / "tag_localizer.log"
+        assert spin_until(executor, lambda: "[no_camera_info]" in log.read_text(), 60), log.read_text()
         spin_until(executor, lambda: False, 2.0)
         assert objects == []
-        log = (tmp_path / "tag_localizer.log").read_text()
-        assert "[no_camera_info]" in log, log
-    finally:
-        for proc in procs:
-            stop(proc)
-        for log in logs:
-            log.close()
 
 
 @pytest.mark.sim
@@ -106,14 +100,10 @@ def test_intrinsics_from_the_calibration_file_are_served_and_used(ros_env, ros_c
     from causeway_msgs.msg import ObjectPoses
 
     front = load_camera_calibration()["front"]
-    logs = [open(tmp_path / f"{n}.log", "w") for n in ("sim_node", "tag_localizer")]
-    procs = [subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "ground_truth_objects:=false",
-                               "-p", "tag_stream_rate_hz:=2.0"], env=ros_env, stdout=logs[0], stderr=subprocess.STDOUT),
-             subprocess.Popen([str(TAG_LOCALIZER), "--ros-args", "-p", "image_topic:=/camera/front_hd/image_raw",
-                               "-p", "camera_info_topic:=/served/camera_info", "-p", "camera_info_source:=file",
-                               "-p", "use_sim_time:=true"], env=ros_env, stdout=logs[1], stderr=subprocess.STDOUT)]
     node, executor = ros_client
-    try:
+    with running({"sim_node": sim_node(), "tag_localizer": localizer("-p", "camera_info_topic:=/served/camera_info",
+                                                                     "-p", "camera_info_source:=file")},
+                 ros_env, tmp_path):
         infos, objects = [], []
         node.create_subscription(CameraInfo, "/served/camera_info", infos.append, qos_profile_sensor_data)
         node.create_subscription(ObjectPoses, "/causeway/objects", objects.append, 10)
@@ -122,11 +112,6 @@ def test_intrinsics_from_the_calibration_file_are_served_and_used(ros_env, ros_c
         assert (infos[-1].width, infos[-1].height) == (front.width, front.height)
         np.testing.assert_allclose(np.reshape(infos[-1].k, (3, 3)), front.K)
         assert infos[-1].header.stamp.sec + infos[-1].header.stamp.nanosec > 0  # the frame's stamp
-    finally:
-        for proc in procs:
-            stop(proc)
-        for log in logs:
-            log.close()
 
 
 @pytest.mark.sim
@@ -143,18 +128,12 @@ def test_calibrate_extrinsics_from_a_live_stream_writes_the_cameras_pose(ros_env
     world.reset("button", 0, 0)
     truth = world.camera_pose("front")
     world.close()
-    log = open(tmp_path / "sim_node.log", "w")
-    sim = subprocess.Popen([str(SIM_NODE), "--ros-args", "-p", "render:=false", "-p", "tag_stream_rate_hz:=2.0"],
-                           env=ros_env, stdout=log, stderr=subprocess.STDOUT)
     out_file = tmp_path / "camera_calibration.yaml"
-    try:
+    with running({"sim_node": sim_node()}, ros_env, tmp_path):
         causeway = str(Path(sys.executable).parent / "causeway")
         out = subprocess.run([causeway, "calibrate", "extrinsics", "--image-topic", "/camera/front_hd/image_raw",
                               "--frames", "3", "--timeout", "90", "--file", str(out_file)],
                              env=ros_env, capture_output=True, text=True, timeout=180)
-    finally:
-        stop(sim)
-        log.close()
     assert out.returncode == 0, out.stdout + out.stderr
     front = load_camera_calibration(out_file)["front"]
     d = np.linalg.inv(truth) @ front.pose
