@@ -33,7 +33,7 @@ def _default_file() -> Path:
 
 
 def sim_frames(size: int, camera: str = "front"):
-    """One rendered frame of the twin's camera with the tags drawn: ([gray], K, (w, h))."""
+    """One rendered frame of the twin's camera with the tags drawn: ([rgb], K, D (None), (w, h))."""
     from causeway_core.camera_calibration import pinhole_K
     from sim_bridge.world import SimWorld
 

@@ -75,8 +75,9 @@ def image_gray(msg: Image) -> np.ndarray:
     img = data[: step * h].reshape(h, step)[:, : w * channels].reshape(h, w, channels)
     if channels == 1:
         return img[:, :, 0]
-    weights = np.array([0.299, 0.587, 0.114] if msg.encoding == "rgb8" else [0.114, 0.587, 0.299])
-    return (img @ weights).round().astype(np.uint8)
+    import cv2
+
+    return cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2GRAY if msg.encoding == "rgb8" else cv2.COLOR_BGR2GRAY)
 
 
 def camera_info_message(width: int, height: int, K: np.ndarray, D: np.ndarray) -> CameraInfo:

@@ -30,6 +30,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.exceptions import ParameterException  # noqa: E402
@@ -275,7 +276,7 @@ class SimNode(Node):
         what tag_localizer reads (a real camera's full-resolution stream)."""
         n = self.tag_stream_size
         rgb = self.world.render("front", size=(n, n), tags=True)
-        gray = (rgb @ np.array([0.299, 0.587, 0.114])).round().astype(np.uint8)
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         msg = Image()
         msg.header.stamp = stamp
         msg.header.frame_id = "front_camera"
