@@ -125,6 +125,9 @@ def parameter_defaults_and_bounds(safety: SafetyConfig) -> tuple[dict[str, objec
         bounds[param] = (10.0, max(10.0, limit_ms))
     return defaults, bounds
 METHODS = ("causeway", "bare")
+# A stale pose this close to the TCP is one the arm itself hides from the camera (the hand over the
+# button, at the bowl): the write keeps steering by it rather than holding with the tag still hidden.
+OWN_OCCLUSION_RADIUS_M = 0.20
 UNKNOWN_INSTRUCTION = ("hold", "bare")
 
 
@@ -421,8 +424,15 @@ class PolicyNode(Node):
         if not measured:  # poses that do not age: nothing to check (no FK on the control tick)
             return ""
         now = self._now()
+        with self._lock:
+            objects = dict(self._objects)
+        tcp = None
         for name in self.controller.objects_in_use(obs):
             if name in measured and now - measured[name] > self.stale_object_s:
+                if tcp is None:
+                    tcp, _ = self.kin.fk(obs.joint_positions)
+                if np.linalg.norm(objects[name] - tcp) < OWN_OCCLUSION_RADIUS_M:
+                    continue  # the hand is at it: its own arm hides the tag (holding would keep it hidden)
                 return (f"{name!r} last measured {now - measured[name]:.1f} s ago (> {self.stale_object_s:.1f} s): "
                         "holding until it is seen again")
         return ""
