@@ -94,7 +94,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         assert robot.holds(t_off), "no hold (one-point trajectory at the measured joints) when joint states went stale"
         assert all(list(m.joint_names) == [f"joint{k}" for k in range(1, 7)] for _t, m in robot.holds(t_off))
         assert not any(not m.points for _t, m in robot.arm_cmds), "an empty trajectory was sent"
-        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        t_hold = robot.fault_hold(t_off)
         assert not robot.moves(t_hold + 0.05)
         assert robot.rejections().get("stale_joint_states", 0) > before
         robot.publish["joints"] = True
@@ -106,7 +106,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         t_off = time.monotonic()
         robot.spin_for(1.5)
         assert robot.last_status().mode == "hold"
-        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        t_hold = robot.fault_hold(t_off)
         assert not robot.moves(t_hold + 0.05)
         robot.joint_stamp_offset_s = 0.0
         t = time.monotonic()
@@ -117,7 +117,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         t_off = time.monotonic()
         robot.spin_for(1.5)
         assert robot.rejections().get("stale_images", 0) > 0
-        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        t_hold = robot.fault_hold(t_off)
         assert not robot.moves(t_hold + 0.05)
         robot.publish["wrist"] = True
         t = time.monotonic()
@@ -130,7 +130,7 @@ def test_faults_are_held_counted_and_survived(dev_bundle, ros_env, tmp_path):
         t_off = time.monotonic()
         robot.spin_for(1.5)
         assert robot.rejections().get("stale_images", 0) > before
-        t_hold = min(tt for tt, _m in robot.holds(t_off))
+        t_hold = robot.fault_hold(t_off)
         assert not robot.moves(t_hold + 0.05)
         robot.image_stamp_offset_s = 0.0
         t = time.monotonic()
@@ -444,7 +444,7 @@ def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, 
         t_fault = time.monotonic()
         robot.spin_for(1.5)
         assert robot.holds(t_fault - 0.1), "no hold on a driver fault"
-        t_hold = min(tt for tt, _m in robot.holds(t_fault - 0.1))
+        t_hold = robot.fault_hold(t_fault - 0.1)
         assert not robot.moves(t_hold + 0.05), "the policy node commanded motion during a driver fault"
         s = robot.last_status()
         assert s.mode == "hold" and robot.rejections().get("driver_fault", 0) > 0, s

@@ -133,6 +133,14 @@ class FakeRobot:
     def moves(self, since: float = 0.0) -> list[tuple[float, object]]:
         return self._split(since, hold=False)
 
+    def fault_hold(self, since: float) -> float:
+        """When the hold a fault caused arrived: the last hold received since ``since``. Not the
+        first: under load a chunk can run out just before the fault (a ``bad_chunk`` hold) and the
+        next chunk moves the arm again; the fault's hold is the one no motion follows."""
+        holds = self.holds(since)
+        assert holds, "no hold (one-point trajectory at the measured joints) after the fault"
+        return holds[-1][0]
+
     def instruct(self, text: str) -> None:
         from std_msgs.msg import String
 
