@@ -51,7 +51,7 @@ VERBS: tuple[Verb, ...] = (
     Verb("bag", "causeway_ros.bag_cli:main_bag", "bag utilities (repair, info, to-lerobot)", "mcap"),
     Verb("scene", "causeway_ros.scene_cli:main", "the cell's object poses: teach one with the TCP, check the file",
          "causeway_ros (source scripts/env.sh)"),
-    Verb("calibrate", "causeway_ros.calibrate_cli:main", "a camera's pose in link_base from the reference AprilTags",
+    Verb("calibrate", "causeway_ros.calibrate_cli:main", "camera poses from the reference AprilTags (extrinsics, hand-eye)",
          "causeway_ros (source scripts/env.sh)"),
 )
 

@@ -18,19 +18,24 @@ A measurement is refused — the object keeps its last pose and ages — when:
 Accepted measurements are smoothed (exponential, weight ``smoothing`` on the new one). Every pose
 carries the time of its last accepted measurement; :meth:`TagLocalizer.poses` flags it stale
 when older than ``stale_after_s``.
+
+A camera on the flange (the wrist camera, ``camera_calibration.yaml`` parent ``link6``) is at a
+different pose in every frame: T_base_camera = FK_link6(q(t)) · T_link6_camera, with q(t) the
+joints at the frame's stamp t, interpolated from the measured joint states (:class:`JointHistory`);
+a frame whose stamp the joint states do not bracket within ``max_skew_s`` is not used.
 """
 
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from causeway_core.tags import Detection, TagLayout, tag_pose_candidates
 
-__all__ = ["LocalizerConfig", "TagLocalizer", "TrackedPose", "yaw_of", "yaw_quat"]
+__all__ = ["JointHistory", "LocalizerConfig", "TagLocalizer", "TrackedPose", "yaw_of", "yaw_quat"]
 
 
 @dataclass(frozen=True)
@@ -158,3 +163,59 @@ class TagLocalizer:
         for track in self.tracks.values():
             track.stale = now - track.last_seen > self.config.stale_after_s
         return dict(self.tracks)
+
+
+class JointHistory:
+    """The arm's recent joint states, to know where a camera on the flange was when a frame was
+    taken: :meth:`at` interpolates linearly between the two samples around a stamp."""
+
+    def __init__(self, horizon_s: float = 2.0, max_skew_s: float = 0.03) -> None:
+        self.horizon_s = float(horizon_s)
+        self.max_skew_s = float(max_skew_s)  # farthest a stamp may lie from the nearest sample
+        self._samples: deque[tuple[float, np.ndarray]] = deque()
+
+    @property
+    def newest(self) -> float:
+        """Stamp of the newest sample (-inf before the first)."""
+        return self._samples[-1][0] if self._samples else -math.inf
+
+    def add(self, stamp: float, q) -> None:
+        q = np.asarray(q, dtype=float)
+        if not np.all(np.isfinite(q)):
+            return  # a NaN joint reading is not a place the camera was
+        if self._samples and stamp <= self._samples[-1][0]:
+            if stamp < self._samples[-1][0] - self.horizon_s:
+                self._samples.clear()  # the clock went back (a sim reset, a replayed bag): start over
+            else:
+                return  # out of order or repeated: keep the history monotonic
+        self._samples.append((float(stamp), q))
+        while self._samples and self._samples[0][0] < stamp - self.horizon_s:
+            self._samples.popleft()
+
+    def at(self, stamp: float) -> np.ndarray | None:
+        """Joints at ``stamp``, or None when no sample lies within ``max_skew_s`` of it (none yet,
+        the joint states stopped, or the frame is older than the history)."""
+        s = self._samples
+        if not s or stamp < s[0][0] - self.max_skew_s or stamp > s[-1][0] + self.max_skew_s:
+            return None
+        if stamp >= s[-1][0]:
+            return s[-1][1].copy()
+        if stamp <= s[0][0]:
+            return s[0][1].copy()
+        lo, hi = 0, len(s) - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if s[mid][0] <= stamp else (lo, mid)
+        (t0, q0), (t1, q1) = s[lo], s[hi]
+        if min(stamp - t0, t1 - stamp) > self.max_skew_s:
+            return None  # a gap in the joint states around the frame
+        w = (stamp - t0) / (t1 - t0)
+        return (1 - w) * q0 + w * q1
+
+    def still(self, window_s: float, tol_rad: float) -> bool:
+        """Whether the arm stood still (every joint within ``tol_rad``) over the last ``window_s``."""
+        s = self._samples
+        if not s or s[-1][0] - s[0][0] < window_s:
+            return False
+        recent = np.array([q for t, q in s if t >= s[-1][0] - window_s])
+        return bool(np.all(recent.max(axis=0) - recent.min(axis=0) <= tol_rad))

@@ -10,8 +10,8 @@ waits for ``/causeway/instruction``.
 Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, ``causeway_ros
 recorder`` (unless --no-record), ``causeway_ros scene_publisher`` (``--objects scene``: the default on
 the robot, as robot.launch.py; in the sim it replaces sim_node's ground truth, as sim.launch.py
-``objects:=scene``) or ``causeway_ros tag_localizer`` (``--objects tags``; in the sim on sim_node's
-localization stream), each with the parameters the launch files pass. Logs and the
+``objects:=scene``) or ``causeway_ros tag_localizer`` (``--objects tags``, with ``--tag-camera``'s
+stream; in the sim on sim_node's localization stream of that camera), each with the parameters the launch files pass. Logs and the
 MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops everything cleanly (SIGINT first, so
 the bag is finalised) and writes ``summary.json``.
 """
@@ -32,7 +32,9 @@ from causeway_ros.processes import NodeProcess, node, stop_all, wait_alive
 
 SIM_POLICY = REPO_ROOT / "checkpoints" / "sim" / "flow"  # the committed sim head: --sim without --policy
 OBJECT_SOURCES = ("ground_truth", "scene", "tags", "none")
-SIM_TAG_STREAM = {"tag_stream_rate_hz": 2.0}  # sim_node's /camera/front_hd for tag_localizer
+TAG_CAMERAS = ("front", "wrist")
+# sim_node's /camera/<camera>_hd for tag_localizer, at the size camera_calibration.yaml calibrates
+SIM_TAG_STREAM_SIZE = {"front": 1600, "wrist": 800}
 
 
 def new_run_dir(name: str) -> Path:
@@ -73,6 +75,7 @@ class StackSpec:
     objects: str = ""  # source of /causeway/objects: ground_truth (sim), scene (scene_publisher), tags
     #                    (tag_localizer), none; "" = the mode's
     scene_file: Path | None = None  # scene_publisher's file (None: hardware_config/config/scene.yaml)
+    tag_camera: str = "front"  # the camera tag_localizer localizes with (objects tags)
 
     def objects_source(self) -> str:
         source = self.objects or ("ground_truth" if self.sim else "scene")
@@ -90,14 +93,17 @@ class StackSpec:
                             {"task": self.task, "init_index": self.init_index, "seed": self.seed,
                              "real_time_factor": self.real_time_factor,
                              **({} if objects == "ground_truth" else {"ground_truth_objects": False}),
-                             **(SIM_TAG_STREAM if objects == "tags" else {})}, logs, env))
+                             **({"tag_stream_rate_hz": 2.0, "tag_stream_camera": self.tag_camera,
+                                 "tag_stream_size": SIM_TAG_STREAM_SIZE[self.tag_camera]} if objects == "tags" else {})},
+                            logs, env))
         if objects == "scene":
             out.append(node("causeway_ros", "scene_publisher",
                             {"scene_file": str(self.scene_file or config_file("scene.yaml")), "use_sim_time": self.sim},
                             logs, env))
         if objects == "tags":
             out.append(node("causeway_ros", "tag_localizer",
-                            {"use_sim_time": self.sim, **({"image_topic": "/camera/front_hd/image_raw"} if self.sim else {})},
+                            {"use_sim_time": self.sim, "camera": self.tag_camera,
+                             **({"image_topic": f"/camera/{self.tag_camera}_hd/image_raw"} if self.sim else {})},
                             logs, env))
         policy_params = {
             "policy": str(self.policy), "method": self.method, "device": self.device,
@@ -151,6 +157,8 @@ def main(argv: list[str]) -> int:
                         help="source of /causeway/objects: ground_truth (sim_node's; the --sim default), scene "
                              "(scene_publisher; the robot's default), tags (tag_localizer) or none (another node "
                              "publishes them)")
+    parser.add_argument("--tag-camera", choices=TAG_CAMERAS, default="front",
+                        help="--objects tags: the camera tag_localizer localizes the objects with")
     parser.add_argument("--scene-file", type=Path, default=None,
                         help="the scene file scene_publisher publishes (default hardware_config/config/scene.yaml)")
     args = parser.parse_args(argv)
@@ -166,7 +174,7 @@ def main(argv: list[str]) -> int:
     spec = StackSpec(policy=args.policy.resolve(), run_dir=run_dir, sim=args.sim, method=args.method,
                      task=args.task, init_index=args.init_index, seed=args.seed, device=args.device,
                      record=not args.no_record, instruction=args.instruction, objects=args.objects or "",
-                     scene_file=args.scene_file.resolve() if args.scene_file else None)
+                     scene_file=args.scene_file.resolve() if args.scene_file else None, tag_camera=args.tag_camera)
     # Ctrl-C or `kill` stops the stack cleanly, also when bringup was started with SIGINT ignored
     # (a background job of a non-interactive shell, as CI and nohup start it)
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -4,7 +4,10 @@ The second source of object poses on the robot (the first: ``scene_publisher``, 
 file). A thin shell over :class:`causeway_core.localizer.TagLocalizer`: each frame of
 ``image_topic`` (mono8 / rgb8 / bgr8) is searched for the tags of ``tags.yaml``
 (``causeway_core.tags``), each object tag gives its object's pose in ``link_base`` through the
-camera's calibrated pose (``camera_calibration.yaml``, ``causeway calibrate extrinsics``), and the
+camera's calibrated pose (``camera_calibration.yaml``, ``causeway calibrate extrinsics``; for the
+wrist camera, parent ``link6`` from ``causeway calibrate hand-eye``, the pose at each frame is
+FK_link6 of the ``/joint_states`` at the frame's stamp, interpolated; a frame the joint states do
+not bracket within ``max_joint_skew_ms`` is refused, ``no_joint_state``), and the
 tracked poses are published every ``1 / rate_hz`` s, each with the stamp of the frame that last
 measured it (``ObjectPoses.measured``). An object not seen keeps its last pose while that stamp
 ages; the policy node holds when the write steers by a pose older than its ``stale_objects_ms``.
@@ -18,7 +21,8 @@ and per tag the causes of ``causeway_core.localizer`` (duplicate tag, outside th
 > ``max_jump_m``), all counted and logged (throttled).
 
 QoS: images and camera_info best effort, newest only (matches a camera driver's sensor-data
-publisher and a reliable one); /causeway/objects reliable, depth 10, as sim_node publishes it.
+publisher and a reliable one); /joint_states (wrist camera only) sensor data, as the policy node
+reads it; /causeway/objects reliable, depth 10, as sim_node publishes it.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, Image, JointState
 
 from causeway_msgs.msg import ObjectPoses
 from causeway_ros.node_main import spin_node
@@ -44,10 +48,11 @@ FRAME_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
 SOURCES = ("topic", "file")
 
 PARAMETERS: tuple[tuple[str, object, str], ...] = (
-    ("image_topic", "/camera/front/image_raw", "the camera stream to search for tags (the sim's: "
-                                               "/camera/front_hd/image_raw)"),
+    ("image_topic", "", "the camera stream to search for tags ('' = /camera/<camera>/image_raw; the sim's: "
+                        "/camera/<camera>_hd/image_raw)"),
     ("camera_info_topic", "", "its intrinsics ('' = the image topic's sibling camera_info)"),
-    ("camera", "front", "the camera's name in camera_calibration.yaml (its pose in link_base)"),
+    ("camera", "front", "the camera's name in camera_calibration.yaml (its pose in link_base, or in link6 "
+                        "for a camera on the flange)"),
     ("camera_info_source", "topic", "topic: intrinsics from camera_info; file: from camera_calibration.yaml, "
                                     "served on the camera_info topic"),
     ("tags_file", "", "tag layout ('' = hardware_config/config/tags.yaml)"),
@@ -58,9 +63,11 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("jump_confirm_frames", 3, "... unless this many consecutive frames agree on the new place"),
     ("stale_after_s", 2.0, "an object not measured for longer is logged as stale (the policy node's own "
                            "threshold, stale_objects_ms, decides its holds)"),
+    ("max_joint_skew_ms", 30.0, "camera on the flange: the farthest a frame's stamp may be from a /joint_states "
+                                "sample (else the frame is refused: where the camera was is not known)"),
 )
 BOUNDS = {"rate_hz": (0.1, 100.0), "smoothing": (0.01, 1.0), "max_jump_m": (0.001, 1.0),
-          "jump_confirm_frames": (1, 100), "stale_after_s": (0.05, 60.0)}
+          "jump_confirm_frames": (1, 100), "stale_after_s": (0.05, 60.0), "max_joint_skew_ms": (1.0, 500.0)}
 
 
 def image_gray(msg: Image) -> np.ndarray:
@@ -122,11 +129,19 @@ class TagLocalizerNode(Node):
         if p("camera_info_source") == "file":
             c = self.calibration
             self.intrinsics = (c.width, c.height, c.K, c.D)
-        image_topic = str(p("image_topic"))
+        image_topic = str(p("image_topic")) or f"/camera/{self.calibration.name}/image_raw"
         info_topic = str(p("camera_info_topic")) or image_topic.rsplit("/", 1)[0] + "/camera_info"
         self.refused: Counter = Counter()  # frames refused, by cause
         self.frames = 0
         self.create_subscription(Image, image_topic, self._on_image, FRAME_QOS)
+        self.joints = None  # a camera on the flange: where it was at each frame
+        if self.calibration.on_arm:
+            from causeway_core.kinematics import XArm6Kinematics
+            from causeway_core.localizer import JointHistory
+
+            self.kin = XArm6Kinematics()
+            self.joints = JointHistory(max_skew_s=float(p("max_joint_skew_ms")) / 1000.0)
+            self.create_subscription(JointState, "/joint_states", self._on_joint_state, qos_profile_sensor_data)
         self.info_pub = None
         if self.intrinsics is None:
             self.create_subscription(CameraInfo, info_topic, self._on_info, FRAME_QOS)
@@ -150,6 +165,29 @@ class TagLocalizerNode(Node):
             self._refuse("bad_camera_info", f"distortion model {msg.distortion_model!r} (plumb_bob, rational_polynomial)")
             return
         self.intrinsics = (int(msg.width), int(msg.height), K, D)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        from causeway_ros.ros_conversions import joint_state_arrays, stamp_seconds
+
+        try:
+            q, _closure = joint_state_arrays(msg)
+        except ValueError as exc:
+            self._refuse("bad_joint_state", f"/joint_states refused: {exc}")
+            return
+        self.joints.add(stamp_seconds(msg.header.stamp), q)
+
+    def _camera_pose(self, stamp: float) -> np.ndarray | None:
+        """The camera's pose in link_base at ``stamp`` (None, refused: the joints then are unknown)."""
+        if self.joints is None:
+            return self.calibration.pose
+        q = self.joints.at(stamp)
+        if q is None:
+            self._refuse("no_joint_state", f"no /joint_states within {1000 * self.joints.max_skew_s:.0f} ms of the "
+                         f"frame: where the {self.calibration.name} camera was is not known")
+            return None
+        from causeway_core.tags import transform
+
+        return self.calibration.base_pose(transform(*self.kin.frame_pose(q, self.calibration.parent)))
 
     def _refuse(self, cause: str, detail: str) -> None:
         self.refused[cause] += 1
@@ -175,7 +213,10 @@ class TagLocalizerNode(Node):
             self.info_msg.header = msg.header
             self.info_pub.publish(self.info_msg)
         stamp = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
-        outcome = self.localizer.update(detect_tags(gray, self.layout.family), self.calibration.pose, K, D, stamp)
+        T_base_camera = self._camera_pose(stamp)
+        if T_base_camera is None:
+            return
+        outcome = self.localizer.update(detect_tags(gray, self.layout.family), T_base_camera, K, D, stamp)
         self.frames += 1
         for name, cause in outcome.items():
             if cause != "accepted":

@@ -1,7 +1,8 @@
 """Real xArm 6: policy_node (+ xarm_driver when xarm_ros2 is not running) + recorder + the object poses.
 
     ros2 launch causeway_ros robot.launch.py policy:=/path/to/bundle [driver:=true] [record:=true] \
-        [objects:=scene|tags|none] [scene_file:=/path/to/scene.yaml] [tag_image_topic:=/camera/front/image_raw]
+        [objects:=scene|tags|none] [scene_file:=/path/to/scene.yaml] [tag_camera:=front|wrist] \
+        [tag_image_topic:=/camera/front/image_raw]
 
 driver:=true starts the own xarm_driver (a lifecycle node) configured, with motion disabled: run
 `causeway arm enable` (its activation) to enable the arm, and again after any fault it latches.
@@ -9,8 +10,10 @@ driver:=true starts the own xarm_driver (a lifecycle node) configured, with moti
 objects:=scene (default) starts scene_publisher, which publishes the calibrated scene file on
 /causeway/objects (default hardware_config/config/scene.yaml; `causeway scene teach OBJECT`
 updates it); objects:=tags starts tag_localizer, which localizes the objects' AprilTags
-(hardware_config/config/tags.yaml) in tag_image_topic through the camera pose of
-camera_calibration.yaml (`causeway calibrate extrinsics`); objects:=none starts nothing for them
+(hardware_config/config/tags.yaml) in tag_camera's stream (tag_image_topic, default
+/camera/<tag_camera>/image_raw) through the camera pose of camera_calibration.yaml (`causeway
+calibrate extrinsics` for the fixed front camera; `causeway calibrate hand-eye` for the wrist
+camera, posed at each frame by FK of /joint_states); objects:=none starts nothing for them
 (another node publishes /causeway/objects).
 
 Each node runs under its SROS2 enclave (/causeway/<executable>, causeway_ros/security.py): with
@@ -44,8 +47,10 @@ def generate_launch_description():
                                           "or none"),
         DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
                               description="scene file scene_publisher publishes (objects:=scene)"),
-        DeclareLaunchArgument("tag_image_topic", default_value="/camera/front/image_raw",
-                              description="the camera stream tag_localizer searches (objects:=tags; its full resolution)"),
+        DeclareLaunchArgument("tag_camera", default_value="front", choices=["front", "wrist"],
+                              description="the camera tag_localizer localizes the objects with (objects:=tags)"),
+        DeclareLaunchArgument("tag_image_topic", default_value="",
+                              description="its stream at full resolution ('' = /camera/<tag_camera>/image_raw)"),
         Node(
             package="causeway_ros", executable="policy_node", output="screen",
             ros_arguments=["--enclave", "/causeway/policy_node"],
@@ -71,7 +76,7 @@ def generate_launch_description():
         Node(
             package="causeway_ros", executable="tag_localizer", output="screen",
             ros_arguments=["--enclave", "/causeway/tag_localizer"],
-            parameters=[{"image_topic": LaunchConfiguration("tag_image_topic")}],
+            parameters=[{"camera": LaunchConfiguration("tag_camera"), "image_topic": LaunchConfiguration("tag_image_topic")}],
             condition=IfCondition(EqualsSubstitution(LaunchConfiguration("objects"), "tags")),
         ),
     ])

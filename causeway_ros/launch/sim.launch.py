@@ -1,12 +1,13 @@
 """Headless MuJoCo twin: sim_node + policy_node + recorder, all on sim time.
 
     ros2 launch causeway_ros sim.launch.py policy:=checkpoints/sim/flow task:=button init_index:=0 \
-        [objects:=ground_truth|scene|tags] [scene_file:=...]
+        [objects:=ground_truth|scene|tags] [scene_file:=...] [tag_camera:=front|wrist]
 
 objects:=scene runs the robot's object source in place of the sim's ground truth: sim_node with
 ground_truth_objects:=false and scene_publisher on the scene file (whose poses are the layout of
 init_index 0 unless taught: `causeway scene teach OBJECT` against the sim). objects:=tags runs
-tag_localizer on sim_node's localization stream (/camera/front_hd, the AprilTag cards drawn, 2 Hz).
+tag_localizer on sim_node's localization stream (/camera/<tag_camera>_hd, the AprilTag cards drawn,
+2 Hz; 1600 px for the front camera, 800 px for the wrist: the sizes of camera_calibration.yaml).
 
 Untested in the build environment (no ROS launch tools there); `causeway bringup --sim` starts the
 same executables with the same parameters.
@@ -35,15 +36,20 @@ def generate_launch_description():
                                           "tag_localizer"),
         DeclareLaunchArgument("scene_file", default_value=str(config / "scene.yaml"),
                               description="scene file scene_publisher publishes (objects:=scene)"),
+        DeclareLaunchArgument("tag_camera", default_value="front", choices=["front", "wrist"],
+                              description="the camera tag_localizer localizes the objects with (objects:=tags)"),
         Node(
             package="sim_bridge", executable="sim_node", output="screen",
             parameters=[{"use_sim_time": False, "task": arg("task"), "init_index": arg("init_index"), "seed": arg("seed"),
                          "ground_truth_objects": EqualsSubstitution(arg("objects"), "ground_truth"),
-                         "tag_stream_rate_hz": PythonExpression(["2.0 if '", arg("objects"), "' == 'tags' else 0.0"])}],
+                         "tag_stream_rate_hz": PythonExpression(["2.0 if '", arg("objects"), "' == 'tags' else 0.0"]),
+                         "tag_stream_camera": arg("tag_camera"),
+                         "tag_stream_size": PythonExpression(["1600 if '", arg("tag_camera"), "' == 'front' else 800"])}],
         ),
         Node(
             package="causeway_ros", executable="tag_localizer", output="screen",
-            parameters=[{"image_topic": "/camera/front_hd/image_raw", "use_sim_time": True}],
+            parameters=[{"camera": arg("tag_camera"), "image_topic": ["/camera/", arg("tag_camera"), "_hd/image_raw"],
+                         "use_sim_time": True}],
             condition=IfCondition(EqualsSubstitution(arg("objects"), "tags")),
         ),
         Node(

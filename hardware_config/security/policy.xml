@@ -134,6 +134,7 @@
         <profile ns="/" node="tag_localizer">
           <topics publish="ALLOW">
             <topic>/camera/front/camera_info</topic>
+            <topic>/camera/wrist/camera_info</topic>
             <topic>/causeway/objects</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
@@ -141,6 +142,9 @@
           <topics subscribe="ALLOW">
             <topic>/camera/front/camera_info</topic>
             <topic>/camera/front/image_raw</topic>
+            <topic>/camera/wrist/camera_info</topic>
+            <topic>/camera/wrist/image_raw</topic>
+            <topic>/joint_states</topic>
           </topics>
           <services reply="ALLOW">
             <service>/tag_localizer/describe_parameters</service>
@@ -245,6 +249,9 @@
           <topics subscribe="ALLOW">
             <topic>/camera/front/camera_info</topic>
             <topic>/camera/front/image_raw</topic>
+            <topic>/camera/wrist/camera_info</topic>
+            <topic>/camera/wrist/image_raw</topic>
+            <topic>/joint_states</topic>
           </topics>
           <services reply="ALLOW">
             <service>/causeway_calibrate/describe_parameters</service>

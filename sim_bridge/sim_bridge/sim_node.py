@@ -3,7 +3,7 @@
 A thin shell over :class:`sim_bridge.world.SimWorld` (DESIGN.md §4). Publishes what
 joint_state_broadcaster, the cameras and perception publish on the robot — ``/joint_states``
 (joint1…joint6 + drive_joint; reliable, volatile, keep last 10, as joint_state_broadcaster), ``/camera/{front,wrist}/image_raw`` (rgb8) + ``camera_info``,
-``/camera/front_hd/image_raw`` (mono8, with the AprilTag cards; only with ``tag_stream_rate_hz`` > 0),
+``/camera/<tag_stream_camera>_hd/image_raw`` (mono8, with the AprilTag cards; only with ``tag_stream_rate_hz`` > 0),
 ``/causeway/objects`` (ground-truth poses; not with ``ground_truth_objects:=false``, where another
 node publishes them as on the robot: scene_publisher), ``/clock`` (sim time) — and consumes the two
 JointTrajectory topics with JointTrajectoryController semantics (sim_bridge.trajectory: a
@@ -72,9 +72,10 @@ PARAMETERS: tuple[tuple[str, object, str], ...] = (
     ("objects_rate_hz", 10.0, "/causeway/objects rate"),
     ("ground_truth_objects", True, "publish the sim's ground-truth /causeway/objects (false: another node "
                                    "publishes them, e.g. scene_publisher, as on the robot)"),
-    ("tag_stream_rate_hz", 0.0, "rate of /camera/front_hd/image_raw (0 = off): the front camera at "
+    ("tag_stream_rate_hz", 0.0, "rate of /camera/<tag_stream_camera>_hd/image_raw (0 = off): that camera at "
                                 "tag_stream_size px with the AprilTag cards drawn, for tag_localizer"),
-    ("tag_stream_size", 1600, "width = height [px] of /camera/front_hd/image_raw (mono8)"),
+    ("tag_stream_camera", "front", "the camera of the tag stream: front or wrist"),
+    ("tag_stream_size", 1600, "width = height [px] of the tag stream (mono8)"),
     ("status_rate_hz", 2.0, "/sim/task_status rate"),
     ("real_time_factor", 1.0, "sim seconds per wall second (0 = as fast as possible)"),
 )
@@ -153,10 +154,15 @@ class SimNode(Node):
         self.tag_stream_size = int(p("tag_stream_size"))
         if float(p("tag_stream_rate_hz")) > 0:
             self.periods["tag_stream"] = 1.0 / float(p("tag_stream_rate_hz"))
-            self.tag_image_pub = self.create_publisher(Image, "/camera/front_hd/image_raw", TAG_STREAM_QOS)
-            self.tag_info_pub = self.create_publisher(CameraInfo, "/camera/front_hd/camera_info", TAG_STREAM_QOS)
-            front = self.world.cameras["front"]
-            self.tag_info = camera_info(self.tag_stream_size, self.tag_stream_size, front.fovy_deg)
+            self.tag_camera = str(p("tag_stream_camera"))
+            if self.tag_camera not in self.world.cameras:
+                raise ValueError(f"parameter tag_stream_camera must be one of {sorted(self.world.cameras)}, "
+                                 f"got {self.tag_camera!r}")
+            hd = f"/camera/{self.tag_camera}_hd"
+            self.tag_image_pub = self.create_publisher(Image, f"{hd}/image_raw", TAG_STREAM_QOS)
+            self.tag_info_pub = self.create_publisher(CameraInfo, f"{hd}/camera_info", TAG_STREAM_QOS)
+            self.tag_info = camera_info(self.tag_stream_size, self.tag_stream_size,
+                                        self.world.cameras[self.tag_camera].fovy_deg)
         self.ground_truth_objects = bool(p("ground_truth_objects"))
         self.objects_pub = (self.create_publisher(ObjectPoses, "/causeway/objects", 10)
                             if self.ground_truth_objects else None)
@@ -272,14 +278,14 @@ class SimNode(Node):
             self.info_pubs[cam].publish(info)
 
     def _publish_tag_stream(self, stamp: Time) -> None:
-        """The front camera at tag_stream_size px with the tag cards drawn (scene.TAG_GROUP), mono8:
-        what tag_localizer reads (a real camera's full-resolution stream)."""
+        """The tag stream's camera at tag_stream_size px with the tag cards drawn (scene.TAG_GROUP),
+        mono8: what tag_localizer reads (a real camera's full-resolution stream)."""
         n = self.tag_stream_size
-        rgb = self.world.render("front", size=(n, n), tags=True)
+        rgb = self.world.render(self.tag_camera, size=(n, n), tags=True)
         gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         msg = Image()
         msg.header.stamp = stamp
-        msg.header.frame_id = "front_camera"
+        msg.header.frame_id = f"{self.tag_camera}_camera"
         msg.height, msg.width, msg.encoding, msg.is_bigendian, msg.step = n, n, "mono8", 0, n
         msg.data = gray.tobytes()
         self.tag_image_pub.publish(msg)

@@ -61,6 +61,20 @@ def test_the_robot_gets_the_scene_publisher_the_sim_its_ground_truth(tmp_path):
         StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False, objects="ground_truth").nodes()
 
 
+def test_objects_from_tags_use_the_chosen_cameras_stream(tmp_path):
+    """As robot.launch.py / sim.launch.py objects:=tags tag_camera:=...: on the robot the camera's
+    own stream (tag_localizer's default topic), in the sim sim_node's stream of that camera at the
+    size camera_calibration.yaml calibrates."""
+    robot = _argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, sim=False, objects="tags",
+                            tag_camera="wrist"))
+    assert "camera:=wrist" in robot["tag_localizer"] and not any(a.startswith("image_topic") for a in robot["tag_localizer"])
+    for camera, size in (("front", 1600), ("wrist", 800)):
+        sim = _argv(StackSpec(policy=SIM_POLICY, run_dir=tmp_path, record=False, objects="tags", tag_camera=camera))
+        assert {f"tag_stream_camera:={camera}", f"tag_stream_size:={size}", "ground_truth_objects:=false"} <= \
+            set(sim["sim_node"])
+        assert {f"camera:={camera}", f"image_topic:=/camera/{camera}_hd/image_raw"} <= set(sim["tag_localizer"])
+
+
 def test_bringup_needs_a_policy_without_sim(tmp_path, monkeypatch, capsys):
     from causeway_ros.bringup import main
 

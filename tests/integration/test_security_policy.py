@@ -10,6 +10,8 @@ the policy must grant each node exactly those (nothing missing: the node would b
 robot; nothing more: least privilege), and every node must sit in the enclave its process was
 given. The PyPI Fast DDS has no security plugins, so enforcement itself is checked only on the
 robot PC (scripts/make_keystore.sh); this test keeps the policy from drifting from the code.
+The grants of a node's other configurations (ALTERNATIVES: tag_localizer on the wrist camera,
+``causeway calibrate hand-eye``) are checked against those configurations' own graphs.
 """
 
 from __future__ import annotations
@@ -66,9 +68,14 @@ OPERATORS = ["causeway_instruct", "causeway_arm", "causeway_scene_teach", "cause
 # own driver (gripper_interface:=trajectory) publishes the gripper's JTC topic instead of calling
 # xarm_ros2's GripperCommand action.
 # tag_localizer with camera_info_source:=file serves the calibration file's intrinsics instead of
-# subscribing to them.
+# subscribing to them; with camera:=wrist (robot.launch.py tag_camera:=wrist) it reads the wrist
+# camera and, to pose it, /joint_states — as `causeway calibrate hand-eye` does.
+WRIST = {"/camera/wrist/camera_info", "/camera/wrist/image_raw", "/joint_states"}
 ALTERNATIVES = {("policy_node", "publish", "/xarm_gripper_traj_controller/joint_trajectory"),
-                ("tag_localizer", "publish", "/camera/front/camera_info")}
+                ("tag_localizer", "publish", "/camera/front/camera_info"),
+                ("tag_localizer", "publish", "/camera/wrist/camera_info"),
+                *{("tag_localizer", "subscribe", t) for t in WRIST},
+                *{("causeway_calibrate", "subscribe", t) for t in WRIST}}
 
 
 def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
@@ -157,4 +164,49 @@ def test_the_policy_grants_each_node_exactly_what_it_uses(dev_bundle, ros_env, t
     profiled = {n for nodes in policy.values() for n in nodes}
     for extra in sorted(profiled - {f"/{n}" for n in graph}):
         problems.append(f"policy.xml profiles {extra}, which the stack does not run")
+    assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("camera_info_source", ["topic", "file"])
+def test_the_wrist_configurations_use_what_their_alternatives_grant(camera_info_source, ros_env, tmp_path):
+    """The wrist grants ALTERNATIVES excuses above are real: tag_localizer on the wrist camera (its
+    camera_info read, or served from the file) and ``causeway calibrate hand-eye`` use them, and
+    nothing the policy does not grant."""
+    import rclpy
+
+    from causeway_ros.processes import node as node_process
+    from causeway_ros.processes import stop_all
+    from causeway_ros.security import ENCLAVES, KINDS, load_policy
+
+    policy = load_policy()
+    procs = [node_process("causeway_ros", "tag_localizer", {"camera": "wrist", "camera_info_source": camera_info_source},
+                          tmp_path / "logs", ros_env)]
+    causeway = str(Path(sys.executable).parent / "causeway")
+    verb = subprocess.Popen([causeway, "calibrate", "hand-eye", "--timeout", "60", "--dry-run"], env=ros_env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node(PROBE, context=context)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        for p in procs:
+            p.start()
+        graph = _settled_graph(probe, executor, ["tag_localizer", "causeway_calibrate"], timeout=120)
+    finally:
+        verb.kill()
+        stop_all(procs)
+        rclpy.shutdown(context=context)
+    info = "/camera/wrist/camera_info"
+    expected = {("tag_localizer", "subscribe"): WRIST - ({info} if camera_info_source == "file" else set()),
+                ("tag_localizer", "publish"): {info} if camera_info_source == "file" else set(),
+                ("causeway_calibrate", "subscribe"): WRIST}
+    problems = []
+    for name, enclave in (("tag_localizer", ENCLAVES["tag_localizer"]), ("causeway_calibrate", ENCLAVES["operator"])):
+        grants = policy[enclave][f"/{name}"]
+        for kind in KINDS:
+            for missing in sorted(graph[name][kind] - getattr(grants, kind)):
+                problems.append(f"/{name} {kind} {missing}: used, not granted")
+            for unused in sorted(expected.get((name, kind), set()) - graph[name][kind]):
+                problems.append(f"/{name} {kind} {unused}: granted for this configuration, not used by it")
     assert not problems, "\n".join(problems)

@@ -4,6 +4,9 @@ sim_node runs without its ground-truth objects and publishes the front camera's 
 stream (/camera/front_hd, 1600 px, tags drawn); tag_localizer (separate process, the committed
 tags.yaml and camera_calibration.yaml) publishes every object, each within 5 mm of the pose the sim
 places it at (the same reset computed in-process), with measurement stamps on the sim clock.
+The wrist camera (sim_node's wrist stream, 800 px): the objects in view while the arm moves,
+posed through FK of /joint_states at each frame's stamp and the committed hand-eye calibration; and
+``causeway calibrate hand-eye`` from a live stream while the arm is moved through its views.
 Bad input: no camera_info means no poses (and a refusal in the log); a camera missing from the
 calibration file stops the node at start with the reason."""
 
@@ -142,8 +145,138 @@ def test_calibrate_extrinsics_from_a_live_stream_writes_the_cameras_pose(ros_env
     assert (front.width, front.height) == (1600, 1600) and "/camera/front_hd/image_raw" in out_file.read_text()
 
 
+WRIST_STREAM = ["-p", "tag_stream_camera:=wrist", "-p", "tag_stream_size:=800", "-p", "tag_stream_rate_hz:=5.0"]
+
+
+def _arm_publisher(node, executor):
+    """A publisher to the sim's arm controller, once the sim has matched it (a trajectory sent
+    before discovery completes is lost: the topic is volatile)."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    pub = node.create_publisher(JointTrajectory, "/xarm6_traj_controller/joint_trajectory", 10)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 30), "sim_node's arm controller not found"
+    return pub
+
+
+def _move_arm(pub, q, seconds: float):
+    """One JointTrajectory to the sim's arm controller: reach ``q`` in ``seconds``."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    point = JointTrajectoryPoint(positions=[float(v) for v in q],
+                                 time_from_start=Duration(sec=int(seconds), nanosec=int(seconds % 1 * 1e9)))
+    pub.publish(JointTrajectory(joint_names=[f"joint{k}" for k in range(1, 7)], points=[point]))
+
+
+def _view_joints(views):
+    """Joints (IK from the twin's home) that put the TCP at each (position, turn about z) view."""
+    from scipy.spatial.transform import Rotation
+
+    from causeway_core.kinematics import XArm6Kinematics
+    from sim_bridge.world import SimWorld
+
+    kin = XArm6Kinematics()
+    world = SimWorld(render=False)
+    world.reset("button", 0, 0)
+    q_home = world.arm_q()
+    world.close()
+    R_home = kin.fk(q_home)[1]
+    out = []
+    for position, turn in views:
+        ik = kin.ik(np.asarray(position), Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ R_home, q_home)
+        assert ik.converged, position
+        out.append(ik.q)
+    return q_home, out
+
+
+@pytest.mark.sim
+def test_the_wrist_camera_localizes_the_objects_while_the_arm_moves(ros_env, ros_client, tmp_path):
+    """From home the wrist sees button, bowl, plate and corn; the arm then rises to an overview
+    (the camera moves 0.15 m and turns) and the shelf comes into view. Every pose published,
+    during the move too, is within 15 mm of the sim's (issue 30's target): a frame posed by
+    joints of another moment would put the objects centimetres off."""
+    from causeway_msgs.msg import ObjectPoses
+    from sim_bridge.world import SimWorld
+
+    world = SimWorld(render=False)
+    world.reset("button", 0, 0)
+    truth = world.object_poses()
+    world.close()
+    _home, (overview,) = _view_joints([((0.40, 0.0, 0.45), 0.0)])
+    node, executor = ros_client
+    with running({"sim_node": sim_node(*WRIST_STREAM),
+                  "tag_localizer": [str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=wrist", "-p",
+                                    "image_topic:=/camera/wrist_hd/image_raw", "-p", "use_sim_time:=true"]},
+                 ros_env, tmp_path) as procs:
+        got: list[ObjectPoses] = []
+        node.create_subscription(ObjectPoses, "/causeway/objects", got.append, 10)
+        near = {"button", "bowl", "plate", "corn"}
+        assert spin_until(executor, lambda: got and near <= set(got[-1].names), 90), \
+            (tmp_path / "tag_localizer.log").read_text() + (tmp_path / "sim_node.log").read_text()
+        _move_arm(_arm_publisher(node, executor), overview, 2.0)
+        assert spin_until(executor, lambda: "shelf" in got[-1].names, 30), (tmp_path / "tag_localizer.log").read_text()
+        spin_until(executor, lambda: False, 1.0)
+        errors = {}
+        for msg in got:
+            for name, pose in zip(msg.names, msg.poses):
+                p = np.array([pose.position.x, pose.position.y, pose.position.z])
+                errors[name] = max(errors.get(name, 0.0), 1000 * float(np.linalg.norm(p - truth[name][0])))
+        assert all(e <= 15.0 for e in errors.values()), errors
+        assert all(proc.poll() is None for proc in procs.values())
+
+
+@pytest.mark.sim
+def test_calibrate_hand_eye_from_a_live_stream_while_the_arm_is_moved(ros_env, ros_client, tmp_path):
+    """``causeway calibrate hand-eye`` as on the robot: the operator moves the arm through views
+    (here: trajectories to four of the twin's views, each held still); the verb takes a view at
+    each and writes the wrist camera's pose in link6 within 3 mm / 0.3 deg of the twin's mount."""
+    import math
+    import sys
+
+    import mujoco
+
+    from causeway_core.camera_calibration import load_camera_calibration
+    from causeway_core.tags import transform
+    from causeway_ros.calibrate_cli import SIM_HAND_EYE_VIEWS
+    from sim_bridge.world import SimWorld
+
+    world = SimWorld(render=False)
+    world.reset("button", 0, 0)
+    body = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, "link6")
+    T_base_link6 = transform(world.data.xpos[body], world.data.xmat[body].reshape(3, 3))
+    truth = np.linalg.inv(T_base_link6) @ world.camera_pose("wrist")
+    world.close()
+    home, views = _view_joints(SIM_HAND_EYE_VIEWS[:4])
+    out_file = tmp_path / "camera_calibration.yaml"
+    node, executor = ros_client
+    causeway = str(Path(sys.executable).parent / "causeway")
+    with running({"sim_node": sim_node(*WRIST_STREAM)}, ros_env, tmp_path):
+        with open(tmp_path / "calibrate.log", "w") as log:
+            verb = subprocess.Popen([causeway, "calibrate", "hand-eye", "--image-topic", "/camera/wrist_hd/image_raw",
+                                     "--views", "4", "--still", "0.4", "--timeout", "150", "--file", str(out_file)],
+                                    env=ros_env, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                arm = _arm_publisher(node, executor)
+                spin_until(executor, lambda: False, 8.0)  # the verb starts and subscribes (the arm is still at home)
+                for q in views:
+                    _move_arm(arm, q, 1.5)
+                    spin_until(executor, lambda: verb.poll() is not None, 4.0)
+                verb.wait(60)
+            finally:
+                if verb.poll() is None:
+                    verb.kill()
+    text = (tmp_path / "calibrate.log").read_text()
+    assert verb.returncode == 0, text
+    assert text.count("view ") >= 4, text
+    wrist = load_camera_calibration(out_file)["wrist"]
+    assert wrist.parent == "link6" and (wrist.width, wrist.height) == (800, 800)
+    d = np.linalg.inv(truth) @ wrist.pose
+    assert np.linalg.norm(d[:3, 3]) < 0.003, d[:3, 3]
+    assert math.degrees(math.acos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 0.3
+
+
 def test_a_camera_missing_from_the_calibration_stops_the_node(ros_env, tmp_path):
-    out = subprocess.run([str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=wrist"], env=ros_env,
+    out = subprocess.run([str(TAG_LOCALIZER), "--ros-args", "-p", "camera:=side"], env=ros_env,
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out
-    assert "tag_localizer: refusing to start" in out.stderr and "'wrist' is not in the calibration file" in out.stderr
+    assert "tag_localizer: refusing to start" in out.stderr and "'side' is not in the calibration file" in out.stderr

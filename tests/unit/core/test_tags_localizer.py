@@ -12,7 +12,7 @@ import yaml
 
 from causeway_core.camera_calibration import (CalibrationError, CameraCalibration, load_camera_calibration,
                                               pinhole_K, solve_camera_pose, write_camera_calibration)
-from causeway_core.localizer import LocalizerConfig, TagLocalizer, yaw_of
+from causeway_core.localizer import JointHistory, LocalizerConfig, TagLocalizer, yaw_of
 from causeway_core.tags import (TagError, detect_tags, load_tag_layout, rotation_from_quat,
                                 tag_corners, tag_pose_in_camera, transform)
 
@@ -121,12 +121,48 @@ def test_calibration_file_round_trips_and_refuses_bad_entries(tmp_path):
     with pytest.raises(CalibrationError, match="not a unit quaternion"):
         load_camera_calibration(path)
     data["cameras"]["front"]["orientation"] = [0.0, 0.0, 0.0, 1.0]
-    data["cameras"]["front"]["parent"] = "link6"
+    data["cameras"]["front"]["parent"] = "tool0"
     path.write_text(yaml.safe_dump(data))
-    with pytest.raises(CalibrationError, match="parent 'link6'"):
+    with pytest.raises(CalibrationError, match="parent 'tool0' is not one of"):
         load_camera_calibration(path)
     with pytest.raises(CalibrationError, match="calibrate extrinsics"):
         load_camera_calibration(tmp_path / "absent.yaml")
+
+
+def test_a_camera_on_the_flange_is_posed_by_the_joints_at_its_frame(tmp_path):
+    """parent link6: T_base_camera = T_base_link6 · T_link6_camera, and never without the joints."""
+    mount = transform([0.07, 0.0, 0.03], rotation_from_quat([0.0, 0.0, 0.7071068, 0.7071068]))
+    path = tmp_path / "camera_calibration.yaml"
+    write_camera_calibration(path, {"wrist": CameraCalibration("wrist", "link6", mount, 800, 800, K, np.zeros(5),
+                                                               0.1, "a test")})
+    wrist = load_camera_calibration(path)["wrist"]
+    assert wrist.on_arm and wrist.source == "a test"
+    flange = transform([0.3, 0.1, 0.4], rotation_from_quat([1.0, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(wrist.base_pose(flange), flange @ mount, atol=1e-6)
+    with pytest.raises(ValueError, match="needs the joints"):
+        wrist.base_pose()
+
+
+def test_joint_history_gives_the_joints_at_a_frames_stamp():
+    h = JointHistory(horizon_s=1.0, max_skew_s=0.03)
+    assert h.at(0.0) is None  # nothing measured yet
+    for k in range(51):  # 50 Hz, joint1 moving at 1 rad/s
+        h.add(k * 0.02, [k * 0.02, 0, 0, 0, 0, 0])
+    np.testing.assert_allclose(h.at(0.51)[0], 0.51)  # between two samples: interpolated
+    np.testing.assert_allclose(h.at(1.02)[0], 1.0)  # just after the last: the last
+    assert h.at(1.04) is None  # newer than the joints by more than the skew
+    assert h.at(-0.1) is None  # older than the oldest joints by more than the skew
+    h.add(1.02, [np.nan] * 6)  # a NaN reading is not a place the arm was
+    h.add(0.9, [9.0] * 6)  # out of order: ignored
+    np.testing.assert_allclose(h.at(1.0)[0], 1.0)
+    h.add(1.2, [1.2, 0, 0, 0, 0, 0])  # a 0.2 s gap in the joint states
+    assert h.at(1.1) is None
+    assert not h.still(0.5, 1e-4)
+    h.add(0.0, [0.0] * 6)  # the clock went back (a sim reset): the history starts over
+    assert h.at(1.0) is None and h.at(0.0) is not None
+    for k in range(1, 30):
+        h.add(k * 0.02, [0.0] * 6)
+    assert h.still(0.5, 1e-4) and not h.still(0.7, 1e-4)  # still for 0.56 s of history
 
 
 # ----------------------------------------------------------------------------- detection + pose

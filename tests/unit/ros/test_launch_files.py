@@ -103,7 +103,7 @@ def test_robot_launch_starts_the_scene_publisher_on_the_scene_file_by_default(mo
     from causeway_core.scene import load_scene
 
     stubs, args, nodes = _run(LAUNCH / "robot.launch.py", monkeypatch)
-    assert set(args) == {"policy", "driver", "record", "objects", "scene_file", "tag_image_topic"}
+    assert set(args) == {"policy", "driver", "record", "objects", "scene_file", "tag_camera", "tag_image_topic"}
     assert args["objects"]["default_value"] == "scene" and "scene" in args["objects"]["choices"]
     scene_file = Path(args["scene_file"]["default_value"])
     assert scene_file == hardware_config_dir() / "config" / "scene.yaml"
@@ -118,8 +118,9 @@ def test_robot_launch_starts_the_scene_publisher_on_the_scene_file_by_default(mo
     assert set(nodes) == {"policy_node", "xarm_driver", "recorder", "scene_publisher", "tag_localizer"}
     tags = nodes["tag_localizer"]
     assert tags["condition"].args == (stubs["launch.substitutions"].EqualsSubstitution(lc("objects"), "tags"),)
-    assert tags["parameters"] == [{"image_topic": lc("tag_image_topic")}]
-    assert args["tag_image_topic"]["default_value"] == "/camera/front/image_raw"
+    assert tags["parameters"] == [{"camera": lc("tag_camera"), "image_topic": lc("tag_image_topic")}]
+    assert args["tag_image_topic"]["default_value"] == ""  # tag_localizer's own: /camera/<camera>/image_raw
+    assert args["tag_camera"]["default_value"] == "front" and set(args["tag_camera"]["choices"]) == {"front", "wrist"}
 
 
 def test_sim_launch_can_run_the_scene_publisher_or_the_tag_localizer_in_place_of_the_ground_truth(monkeypatch):
@@ -133,7 +134,10 @@ def test_sim_launch_can_run_the_scene_publisher_or_the_tag_localizer_in_place_of
     assert sim["tag_stream_rate_hz"] == subs.PythonExpression(["2.0 if '", lc("objects"), "' == 'tags' else 0.0"])
     tags = nodes["tag_localizer"]
     assert tags["condition"].args == (subs.EqualsSubstitution(lc("objects"), "tags"),)
-    assert tags["parameters"] == [{"image_topic": "/camera/front_hd/image_raw", "use_sim_time": True}]
+    assert tags["parameters"] == [{"camera": lc("tag_camera"), "image_topic": ["/camera/", lc("tag_camera"), "_hd/image_raw"],
+                                   "use_sim_time": True}]
+    assert sim["tag_stream_camera"] == lc("tag_camera")
+    assert sim["tag_stream_size"] == subs.PythonExpression(["1600 if '", lc("tag_camera"), "' == 'front' else 800"])
     pub = nodes["scene_publisher"]
     assert pub["condition"].args == (subs.EqualsSubstitution(lc("objects"), "scene"),)
     assert pub["parameters"] == [{"scene_file": lc("scene_file"), "use_sim_time": True}]
