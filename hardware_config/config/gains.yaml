@@ -61,6 +61,10 @@ profiles:
     extends: flow
     handoff_inside: true
     hold_open: true
+  flow_tilt_inside_hold_open:
+    extends: flow_tilt
+    handoff_inside: true
+    hold_open: true
   parallel_handoff_inside:
     extends: parallel
     handoff_inside: true

@@ -1,6 +1,6 @@
 # AprilTag fiducials of the cell (causeway_core/tags.py: format and checks). Read by
 # `ros2 run causeway_ros tag_localizer` (object poses on /causeway/objects), by
-# `causeway calibrate extrinsics` (the camera's pose from the reference tags) and by the MuJoCo
+# `causeway calibrate extrinsics` / `hand-eye` (the cameras' poses from the reference tags) and by the MuJoCo
 # twin, which mounts every tag exactly where this file says. SI units: m; quaternions x, y, z, w.
 #
 # size: edge of the tag's black square (the detected corners), not of the printed sheet; print
@@ -21,7 +21,7 @@ objects:
   # top, and this offset holds for the tray pulled out 0.15 m (the cell's drawer position).
   drawer: {id: 5, size: 0.060, position: [0.15, 0.0, 0.1306], orientation: [0.0, 0.0, 0.0, 1.0]}
 
-# Reference tags fixed to the table for `causeway calibrate extrinsics`: their poses in link_base
+# Reference tags fixed to the table for `causeway calibrate extrinsics` and `hand-eye`: their poses in link_base
 # (teach a tag's centre with the TCP as for an object: `causeway scene teach` prints it).
 reference:
   - {id: 20, size: 0.060, position: [0.10, 0.55, 0.0006], orientation: [0.0, 0.0, 0.0, 1.0]}
