@@ -417,6 +417,38 @@ def test_a_node_killed_mid_run_sends_nothing_and_restarts_idle(dev_bundle, ros_e
     assert code == 0, log2.read_text()[-3000:]
 
 
+def test_a_stalled_or_restarted_sim_clock_sends_nothing_stale(dev_bundle, ros_env, tmp_path):
+    """On sim time (use_sim_time, as under sim_node): a frozen sim — no /clock, no joints, no
+    frames — gets no command at all while frozen, and motion resumes when it runs again. A sim
+    restarted at t = 0 (the clock jumps back 100 s, the node's last inputs are stamped 100 s in its
+    future) does not stop the node: it moves again on the restarted sim's inputs, inside the envelope."""
+    log = tmp_path / "policy_node.log"
+    proc = start_node(dev_bundle, ros_env, log, use_sim_time="true")
+    robot = FakeRobot(sim_clock=True)
+    try:
+        assert robot.spin_until(lambda: robot.instruction_pub.get_subscription_count() > 0 or proc.poll() is not None, 180), log.read_text()
+        robot.instruct("put the bowl on the plate")
+        assert robot.spin_until(lambda: len(robot.moves(0)) >= 5, 120), log.read_text()
+        robot.clock_running = False
+        robot.spin_for(0.5)  # what was already on the wire arrives
+        n = len(robot.arm_cmds)
+        robot.spin_for(3.0)
+        assert len(robot.arm_cmds) == n, "a command while the sim clock was stalled"
+        robot.clock_running = True
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 3, 60), "did not resume after the stall"
+        robot.sim_time = 0.0  # the sim restarted
+        t = time.monotonic()
+        assert robot.spin_until(lambda: len(robot.moves(t)) >= 5, 60), "did not move again on the restarted clock"
+        assert robot.spin_until(lambda: robot.last_status().stamp.sec < 60, 10), "the node's status is not on the restarted clock"
+        assert not _outside_envelope(robot)
+        assert proc.poll() is None, log.read_text()
+    finally:
+        robot.close()
+        code = stop(proc)
+    assert code == 0, log.read_text()[-3000:]
+
+
 def test_a_driver_fault_on_diagnostics_holds_until_the_driver_is_ok(dev_bundle, ros_env, tmp_path):
     """The own xArm driver reports a latched fault on /diagnostics: the policy node holds the arm
     (cause driver_fault, counted) and decodes nothing until the driver's status is OK again (the

@@ -55,6 +55,16 @@ def _settled_graph(node, executor, names: list[str], timeout: float = 120.0) -> 
     raise AssertionError(f"graph did not settle within {timeout} s (nodes missing: {missing})")
 
 
+def _probe(context):
+    """The test's own node, spun by its own executor, in ``context`` (initialised)."""
+    import rclpy
+
+    probe = rclpy.create_node(PROBE, context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+    return probe, executor
+
+
 def _enclaves(node) -> dict[str, str]:
     """{node name: enclave} as the graph reports it."""
     return {name: enclave for name, _ns, enclave in node.get_node_names_and_namespaces_with_enclaves()}
@@ -114,9 +124,7 @@ def stack_graph(dev_bundle: Path, ros_env: dict, tmp_path: Path):
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        probe = rclpy.create_node(PROBE, context=context)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(probe)
+        probe, executor = _probe(context)
         graph = _settled_graph(probe, executor, OPERATORS, timeout=60)
         enclaves = _enclaves(probe)
         statuses = []
@@ -187,9 +195,7 @@ def test_the_wrist_configurations_use_what_their_alternatives_grant(camera_info_
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        probe = rclpy.create_node(PROBE, context=context)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(probe)
+        probe, executor = _probe(context)
         for p in procs:
             p.start()
         graph = _settled_graph(probe, executor, ["tag_localizer", "causeway_calibrate"], timeout=120)

@@ -11,9 +11,13 @@ HOME_Q = [0.0, -0.63153, -0.83315, 0.0, 1.46468, 0.0]  # hardware_config/config/
 
 class FakeRobot:
     """Publishes what the arm and cameras would (joint states 50 Hz, images + objects 10 Hz) from
-    the test process, with switches to make any input go stale; records what the node sends."""
+    the test process, with switches to make any input go stale; records what the node sends.
 
-    def __init__(self, q=HOME_Q):
+    ``sim_clock``: as sim_node, also publishes ``/clock`` (from ``sim_time`` s, advanced 0.02 s per
+    tick) and stamps everything on it; ``clock_running`` False stalls it — a frozen sim publishes
+    nothing at all — and assigning ``sim_time`` restarts it elsewhere (a sim restarted at 0)."""
+
+    def __init__(self, q=HOME_Q, sim_clock: bool = False):
         import rclpy
         import rclpy.executors
         from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -41,9 +45,16 @@ class FakeRobot:
         # "lengths" (fewer positions than names); images "size" (data shorter than height*step) |
         # "encoding" (mono16)
         self.corrupt: dict[str, str | None] = {"joints": None, "images": None}
+        self.sim_clock = sim_clock
+        self.sim_time = 100.0  # s on /clock (sim_clock only)
+        self.clock_running = True
         self.arm_cmds: list[tuple[float, object]] = []
         self.arm_q: list[np.ndarray] = []  # self.q at each command's receipt
         self.statuses: list = []
+        if sim_clock:
+            from rosgraph_msgs.msg import Clock
+
+            self.clock_pub = self.node.create_publisher(Clock, "/clock", 10)
         self.joint_pub = self.node.create_publisher(JointState, "/joint_states", qos_profile_sensor_data)
         self.image_pubs = {c: self.node.create_publisher(Image, f"/camera/{c}/image_raw", qos_profile_sensor_data)
                            for c in ("front", "wrist")}
@@ -56,20 +67,33 @@ class FakeRobot:
         self._k = 0
         self.node.create_timer(0.02, self._tick)
 
+    def _now(self):
+        """The time everything is stamped with: the node's clock, or /clock's under sim_clock."""
+        from rclpy.time import Time
+
+        return Time(nanoseconds=int(round(self.sim_time * 1e9))) if self.sim_clock else self.node.get_clock().now()
+
     def _tick(self):
         from geometry_msgs.msg import Pose
         from sensor_msgs.msg import Image, JointState
 
         from causeway_msgs.msg import ObjectPoses
 
-        stamp = self.node.get_clock().now().to_msg()
+        if self.sim_clock:
+            if not self.clock_running:
+                return  # a frozen sim: no clock, no joints, no frames
+            from rosgraph_msgs.msg import Clock
+
+            self.sim_time += 0.02
+            self.clock_pub.publish(Clock(clock=self._now().to_msg()))
+        stamp = self._now().to_msg()
         if self.publish["joints"]:
             js = JointState(name=["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "drive_joint"])
             js.header.stamp = stamp
             if self.joint_stamp_offset_s:
                 from rclpy.duration import Duration
 
-                js.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.joint_stamp_offset_s)).to_msg()
+                js.header.stamp = (self._now() + Duration(seconds=self.joint_stamp_offset_s)).to_msg()
             js.position = [float(x) for x in self.q] + [0.0]
             bad = self.corrupt["joints"]
             if bad == "nan":
@@ -90,7 +114,7 @@ class FakeRobot:
                 if self.image_stamp_offset_s:
                     from rclpy.duration import Duration
 
-                    img.header.stamp = (self.node.get_clock().now() + Duration(seconds=self.image_stamp_offset_s)).to_msg()
+                    img.header.stamp = (self._now() + Duration(seconds=self.image_stamp_offset_s)).to_msg()
                 img.data = self.image.tobytes()
                 if self.corrupt["images"] == "size":
                     img.data = self.image[:100].tobytes()
@@ -110,7 +134,7 @@ class FakeRobot:
             if self.objects_measured_offset_s is not None:
                 from rclpy.duration import Duration
 
-                objs.measured.append((self.node.get_clock().now() + Duration(seconds=self.objects_measured_offset_s)).to_msg())
+                objs.measured.append((self._now() + Duration(seconds=self.objects_measured_offset_s)).to_msg())
         self.objects_pub.publish(objs)
 
     def _on_arm(self, msg) -> None:
