@@ -11,9 +11,9 @@ Processes: ``sim_bridge sim_node`` (with --sim), ``causeway_ros policy_node``, `
 recorder`` (unless --no-record), ``causeway_ros scene_publisher`` (``--objects scene``: the default on
 the robot, as robot.launch.py; in the sim it replaces sim_node's ground truth, as sim.launch.py
 ``objects:=scene``) or ``causeway_ros tag_localizer`` (``--objects tags``, with ``--tag-camera``'s
-stream; in the sim on sim_node's localization stream of that camera), each with the parameters the launch files pass. Logs and the
-MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops everything cleanly (SIGINT first, so
-the bag is finalised) and writes ``summary.json``.
+stream; in the sim on sim_node's localization stream of that camera), each with the parameters
+the launch files pass. Logs and the MCAP bag go to ``runs/<timestamp>-<name>/``; Ctrl-C stops
+everything cleanly (SIGINT first, so the bag is finalised) and writes ``summary.json``.
 """
 
 from __future__ import annotations
