@@ -257,10 +257,13 @@ def test_calibrate_hand_eye_from_a_live_stream_while_the_arm_is_moved(ros_env, r
                                     env=ros_env, stdout=log, stderr=subprocess.STDOUT)
             try:
                 arm = _arm_publisher(node, executor)
+                views_taken = lambda: (tmp_path / "calibrate.log").read_text().count("view ")  # noqa: E731
                 spin_until(executor, lambda: False, 8.0)  # the verb starts and subscribes (the arm is still at home)
                 for q in views:
+                    before = views_taken()
                     _move_arm(arm, q, 1.5)
-                    spin_until(executor, lambda: verb.poll() is not None, 4.0)
+                    # the verb takes the view once the arm has stood still (sim time: slower under load)
+                    spin_until(executor, lambda: views_taken() > before or verb.poll() is not None, 30.0)
                 verb.wait(60)
             finally:
                 if verb.poll() is None:
