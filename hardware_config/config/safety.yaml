@@ -10,8 +10,8 @@ max_tcp_step_m: 0.04               # largest TCP translation between current pos
 workspace:                         # TCP must stay inside this box (table at z = 0)
   x: [0.10, 0.75]
   y: [-0.50, 0.50]
-  z: [0.0, 0.65]                   # floor = the table: the demonstrated grasps reach 4.6 mm (the cob)
-                                   #   and 12 mm (the bowl) above it (the TCP is the fingertips' centre)
+  z: [0.002, 0.65]                 # floor 2 mm above the table: the demonstrated grasps reach 4.6 mm (the
+                                   #   cob) and 12 mm (the bowl) above it (the TCP is the fingertips' centre)
 stale_joint_states_s: 0.25         # hold position when /joint_states is older than this
 stale_images_s: 0.5                # hold position when any camera is older than this
 stale_objects_s: 2.0               # hold while the write steers by an object pose measured longer ago
