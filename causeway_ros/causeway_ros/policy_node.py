@@ -439,11 +439,13 @@ class PolicyNode(Node):
 
     def _hold(self, cause: str, detail: str) -> None:
         """Stop at the last measured joints (a one-point trajectory: JTC discards empty ones), once
-        per cause; before any /joint_states nothing was commanded, so nothing is sent."""
+        per cause. Before any /joint_states, and before the first instruction, this node has
+        commanded nothing, so nothing is sent (a hold would preempt whatever else the controller is
+        executing — an operator's homing move after a restart); the cause is still counted."""
         if self._holding_reason != cause:
             with self._lock:
                 joint = self._joint
-            if joint is not None:
+            if joint is not None and self.controller.instruction is not None:
                 self.arm_pub.publish(conv.hold_trajectory(joint[0], self.dt))
             self._holding_reason = cause
         self.safety.reset_motion()  # the arm stops: the next command accelerates from rest
