@@ -477,7 +477,7 @@ class PolicyNode(Node):
         with self._lock:
             cursor = self._cursor
         if self.controller.instruction is None:
-            self._holding_reason = None  # inputs fresh, nothing to do: idle (a start-up hold is over)
+            self._holding_reason = None  # inputs fresh, nothing to do: idle (a start-up hold cause is over)
             return
         if self._unknown_hold:
             self._hold("unknown_instruction", f"{self.controller.instruction[:80]!r} names no task: holding "
