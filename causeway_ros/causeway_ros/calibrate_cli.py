@@ -68,27 +68,34 @@ STILL_TOL_RAD = 2e-4
 VIEW_SEPARATION_RAD = 0.1
 
 
+def view_joints(kin, q_home, views=SIM_HAND_EYE_VIEWS) -> list[np.ndarray]:
+    """Joints (IK from ``q_home``) that put the TCP at each (position, turn about z of the home
+    orientation) view; ValueError for a view the arm cannot reach."""
+    from scipy.spatial.transform import Rotation
+
+    R_home = kin.fk(q_home)[1]
+    out = []
+    for position, turn in views:
+        ik = kin.ik(np.asarray(position), Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ R_home, q_home)
+        if not ik.converged:
+            raise ValueError(f"the twin cannot reach the hand-eye view {position}, turn {turn} rad")
+        out.append(ik.q)
+    return out
+
+
 def sim_views(size: int, camera: str = "wrist"):
     """The twin's arm at each of SIM_HAND_EYE_VIEWS (IK from home, then set there): its camera's
     frame with the tags drawn and the joints measured there. ([rgb], [q], K, D (None), (w, h))."""
-    from scipy.spatial.transform import Rotation
-
     from causeway_core.camera_calibration import pinhole_K
     from causeway_core.kinematics import XArm6Kinematics
     from sim_bridge.world import SimWorld
 
-    kin = XArm6Kinematics()
     world = SimWorld(render=False)
     try:
         world.reset("button", 0, 0)
-        q_home = world.arm_q()
-        _p, R_home = kin.fk(q_home)
         images, joints = [], []
-        for position, turn in SIM_HAND_EYE_VIEWS:
-            ik = kin.ik(np.asarray(position), Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ R_home, q_home)
-            if not ik.converged:
-                raise ValueError(f"the twin cannot reach the hand-eye view {position}, turn {turn} rad")
-            world.set_joint_state(ik.q)
+        for q in view_joints(XArm6Kinematics(), world.arm_q()):
+            world.set_joint_state(q)
             images.append(world.render(camera, size=(size, size), tags=True))
             joints.append(world.arm_q())
         return images, joints, pinhole_K(size, size, world.cameras[camera].fovy_deg), None, (size, size)

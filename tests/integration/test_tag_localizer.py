@@ -169,24 +169,16 @@ def _move_arm(pub, q, seconds: float):
 
 
 def _view_joints(views):
-    """Joints (IK from the twin's home) that put the TCP at each (position, turn about z) view."""
-    from scipy.spatial.transform import Rotation
-
+    """The twin's home joints and the joints of each view (calibrate_cli.view_joints)."""
     from causeway_core.kinematics import XArm6Kinematics
+    from causeway_ros.calibrate_cli import view_joints
     from sim_bridge.world import SimWorld
 
-    kin = XArm6Kinematics()
     world = SimWorld(render=False)
     world.reset("button", 0, 0)
     q_home = world.arm_q()
     world.close()
-    R_home = kin.fk(q_home)[1]
-    out = []
-    for position, turn in views:
-        ik = kin.ik(np.asarray(position), Rotation.from_rotvec([0.0, 0.0, turn]).as_matrix() @ R_home, q_home)
-        assert ik.converged, position
-        out.append(ik.q)
-    return q_home, out
+    return q_home, view_joints(XArm6Kinematics(), q_home, views)
 
 
 @pytest.mark.sim
