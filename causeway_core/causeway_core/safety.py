@@ -3,17 +3,28 @@
 Every joint-space command — decoded by the policy, with or without the write, or from any other
 source — passes :meth:`SafetyEnvelope.check` (or :meth:`SafetyEnvelope.check_target`, which also
 refuses a target whose IK did not converge) against the robot's *measured* state. A command is
-either accepted unchanged or rejected with a cause; a rejected command is replaced by a hold of
-the measured position. Nothing is silently clipped into a different motion, except joint targets
-that lie inside the margin band of a limit, which are clamped to the band (the arm stops at the
-margin instead of stopping dead a hair before it).
+accepted (possibly slowed, below) or rejected with a cause; a rejected command is replaced by a
+hold of the measured position. Two things are changed rather than rejected, both without changing
+where the arm goes:
 
-The acceleration check compares the command's joint velocity ((q_command − q_measured) / dt) with
+* joint targets inside the margin band of a limit are clamped to the band (the arm stops at the
+  margin instead of stopping dead a hair before it);
+* a command faster than ``max_joint_velocity_rad_s``, or one whose velocity changes faster than
+  ``max_joint_acceleration_rad_s2`` from the previous command's, is **rate-limited**: its step is
+  scaled along its own direction (every joint by the same factor s ∈ (0, 1], the largest that meets
+  both limits) and counted (``RejectionLog.rate_limited``). Rejecting it instead would deadlock: the
+  hold stops the arm, the next command asks the same speed again from rest, and the arm never
+  moves (the acceleration bound caps a step from rest at a·dt², the velocity bound at v·dt).
+  A step beyond ``max_joint_step_rad`` (a jump no 10 Hz plan makes) is still rejected.
+
+The acceleration limit compares the command's joint velocity ((q_command − q_measured) / dt) with
 the previous accepted command's, or with a velocity the caller passes; after a rejection or
-:meth:`SafetyEnvelope.reset_motion` (a hold: the arm stops) the previous velocity is zero.
+:meth:`SafetyEnvelope.reset_motion` (a hold: the arm stops) the previous velocity is zero. A command
+that cannot meet it with any s (the previous velocity is above a·dt: stopping from it in one step
+would exceed the limit) is rejected (``joint_acceleration``).
 
 Causes (stable strings, counted on /causeway/status): ``non_finite``, ``joint_limit``,
-``joint_step``, ``joint_velocity``, ``joint_acceleration``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
+``joint_step``, ``joint_acceleration``, ``workspace``, ``tcp_step``, ``stale_joint_states``,
 ``stale_images``, ``missing_objects``, ``stale_objects`` (the pose the write steers by was measured
 too long ago), ``stopped``, ``bad_chunk``, ``ik_failed``,
 ``unknown_instruction`` (an instruction naming no task, where the node holds on it),
@@ -37,7 +48,6 @@ CAUSES = (
     "non_finite",
     "joint_limit",
     "joint_step",
-    "joint_velocity",
     "joint_acceleration",
     "workspace",
     "tcp_step",
@@ -125,20 +135,24 @@ class SafetyConfig:
 
 @dataclass(frozen=True)
 class Verdict:
-    """Outcome of one check: ``command`` is what may be sent (the hold when rejected)."""
+    """Outcome of one check: ``command`` is what may be sent (the hold when rejected); ``scale`` is
+    the factor the step was rate-limited by (1.0: sent as asked)."""
 
     accepted: bool
     command: np.ndarray  # (6,) joint targets, rad
     cause: str | None = None
     detail: str = ""
+    scale: float = 1.0
 
 
 @dataclass
 class RejectionLog:
-    """Counts rejections per cause; ``report`` is called once per cause (first occurrence)."""
+    """Counts rejections per cause, and rate-limited commands; ``report`` is called once per cause
+    (first occurrence)."""
 
     report: Callable[[str, str], None] | None = None
     counts: Counter = field(default_factory=Counter)
+    rate_limited: int = 0
 
     def record(self, cause: str, detail: str) -> None:
         if cause not in CAUSES:
@@ -153,8 +167,30 @@ class RejectionLog:
         return causes, [int(self.counts[c]) for c in causes]
 
 
+def rate_limit_scale(step: np.ndarray, v_previous: np.ndarray, dt: float, v_max: float, a_max: float) -> float | None:
+    """The largest s in [0, 1] with |s·step/dt| <= v_max and |s·step/dt − v_previous| <= a_max·dt on
+    every joint (rad, rad/s, s), or None when no s meets the acceleration bound (|v_previous| > a_max·dt
+    on a joint the step cannot bring back)."""
+    v_cmd = step / dt
+    hi = 1.0
+    peak = float(np.abs(v_cmd).max())
+    if peak > v_max:
+        hi = v_max / peak
+    lo = 0.0
+    dv = a_max * dt + 1e-12
+    for c, p in zip(v_cmd, v_previous):  # s·c within [p − dv, p + dv]
+        if abs(c) < 1e-15:
+            if abs(p) > dv:
+                return None
+            continue
+        a, b = (p - dv) / c, (p + dv) / c
+        lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+    return hi if hi >= lo else None
+
+
 class SafetyEnvelope:
-    """Joint limits, joint step and velocity limits, TCP workspace box and TCP step (Sec. DESIGN §5).
+    """Joint limits, joint step, velocity and acceleration limits, TCP workspace box and TCP step
+    (DESIGN.md §5).
 
     ``fk`` maps 6 joint positions to the TCP pose (p, R) — the same Pinocchio model the controller
     uses (``XArm6Kinematics.fk``). ``lower``/``upper`` are the URDF joint limits (rad).
@@ -188,7 +224,8 @@ class SafetyEnvelope:
         return self.check(q_measured, q_target, dt, v_previous)
 
     def check(self, q_measured, q_command, dt: float, v_previous=None) -> Verdict:
-        """Accept ``q_command`` (rad) to be reached ``dt`` s from now, or reject it (hold).
+        """Accept ``q_command`` (rad) to be reached ``dt`` s from now — rate-limited along its
+        direction if it is too fast (module docstring) — or reject it (hold).
         ``v_previous`` (rad/s): the joint velocity to accelerate from (default: the last accepted
         command's)."""
         cfg = self.config
@@ -205,24 +242,21 @@ class SafetyEnvelope:
             bad = np.flatnonzero((q_cmd < self.lower - band) | (q_cmd > self.upper + band))
             return self.reject("joint_limit", q_now, f"joints {[int(i) + 1 for i in bad]} outside limits")
         q_cmd = np.clip(q_cmd, self.lower, self.upper)
-        step = np.abs(q_cmd - q_now)
-        if float(step.max()) > cfg.max_joint_step_rad:
-            j = int(step.argmax())
-            return self.reject("joint_step", q_now, f"joint{j + 1} step {step[j]:.3f} rad > {cfg.max_joint_step_rad}")
-        if float(step.max()) / dt > cfg.max_joint_velocity_rad_s:
-            j = int(step.argmax())
-            return self.reject(
-                "joint_velocity", q_now, f"joint{j + 1} {step[j] / dt:.2f} rad/s > {cfg.max_joint_velocity_rad_s}"
-            )
-        v_cmd = (q_cmd - q_now) / dt
+        step = q_cmd - q_now
+        if float(np.abs(step).max()) > cfg.max_joint_step_rad:
+            j = int(np.abs(step).argmax())
+            return self.reject("joint_step", q_now, f"joint{j + 1} step {abs(step[j]):.3f} rad > {cfg.max_joint_step_rad}")
         v_prev = self._v_last if v_previous is None else np.asarray(v_previous, dtype=float).reshape(-1)
         if v_prev.shape != (6,) or not np.all(np.isfinite(v_prev)):
             raise ValueError(f"previous joint velocity must be 6 finite values, got {v_prev}")
-        accel = np.abs(v_cmd - v_prev) / dt
-        if float(accel.max()) > cfg.max_joint_acceleration_rad_s2 + 1e-9:
-            j = int(accel.argmax())
-            return self.reject("joint_acceleration", q_now, f"joint{j + 1} {accel[j]:.1f} rad/s^2 > "
-                               f"{cfg.max_joint_acceleration_rad_s2}")
+        scale = rate_limit_scale(step, v_prev, dt, cfg.max_joint_velocity_rad_s, cfg.max_joint_acceleration_rad_s2)
+        if scale is None:
+            j = int(np.abs(v_prev).argmax())
+            return self.reject("joint_acceleration", q_now, f"joint{j + 1} cannot change from {v_prev[j]:.2f} rad/s "
+                               f"within {cfg.max_joint_acceleration_rad_s2} rad/s^2")
+        if scale < 1.0:
+            q_cmd = q_now + scale * step
+        v_cmd = (q_cmd - q_now) / dt
         p_cmd, _ = self.fk(q_cmd)
         if not cfg.workspace.contains(p_cmd):
             return self.reject("workspace", q_now, f"TCP {np.round(p_cmd, 3).tolist()} outside the workspace box")
@@ -231,4 +265,6 @@ class SafetyEnvelope:
         if tcp_step > cfg.max_tcp_step_m:
             return self.reject("tcp_step", q_now, f"TCP step {tcp_step * 1000:.0f} mm > {cfg.max_tcp_step_m * 1000:.0f} mm")
         self._v_last = v_cmd
-        return Verdict(True, q_cmd)
+        if scale < 1.0:
+            self.log.rate_limited += 1
+        return Verdict(True, q_cmd, scale=float(scale))

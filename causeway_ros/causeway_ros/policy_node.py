@@ -614,6 +614,7 @@ class PolicyNode(Node):
         msg.chunk_index = chunk_index
         msg.skipped_actions = skipped
         msg.rejection_causes, msg.rejection_counts = self.rejections.as_lists()
+        msg.rate_limited_commands = self.rejections.rate_limited
         msg.message = self._last_message[:512]
         self.status_pub.publish(msg)
 

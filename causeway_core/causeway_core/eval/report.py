@@ -34,7 +34,7 @@ import csv
 import math
 import statistics
 import sys
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 from causeway_core.eval.config import METHODS, TIMINGS
@@ -475,6 +475,38 @@ def provenance_markdown(rows: list[dict], mixed: list[str], mixed_code: list[str
     return "".join(lines)
 
 
+def envelope_rows(records: list[dict]) -> list[dict]:
+    """Per (trial kind, method): what safety.yaml's envelope did in the trials (the harness runs the
+    node's envelope: eval.rollout) — trials with a hold, holds by cause, rate-limited commands.
+    Records without the fields (a harness before the envelope ran in it) are counted apart."""
+    groups: dict[tuple[str, str], dict] = {}
+    for r in records:
+        res = r["result"]
+        if "error" in res or r["spec"]["kind"] not in ("scratch", "switch"):
+            continue
+        g = groups.setdefault((r["spec"]["kind"], r["spec"]["method"]),
+                              {"trials": 0, "without": 0, "held": 0, "causes": Counter(), "rate_limited": 0})
+        g["trials"] += 1
+        if "envelope_holds" not in res:
+            g["without"] += 1
+            continue
+        g["held"] += int(bool(res["envelope_holds"]))
+        g["causes"].update(res["envelope_holds"])
+        g["rate_limited"] += int(res.get("rate_limited", 0))
+    return [{"kind": k, "method": m, **g} for (k, m), g in sorted(groups.items())]
+
+
+def envelope_markdown(rows: list[dict]) -> str:
+    out = ["### Safety envelope (safety.yaml, as on the robot)\n\n",
+           "| trials | method | n | trials with a hold | holds by cause | rate-limited commands | without envelope |\n",
+           "|---|---|---|---|---|---|---|\n"]
+    for r in rows:
+        causes = ", ".join(f"{c} {n}" for c, n in sorted(r["causes"].items())) or "–"
+        out.append(f"| {r['kind']} | {r['method']} | {r['trials']} | {r['held']} | {causes} | {r['rate_limited']} | "
+                   f"{r['without'] or ''} |\n")
+    return "".join(out)
+
+
 def build_report(results: str | Path, out_dir: str | Path, command: str = "", allow_mixed: bool = False) -> Path:
     from causeway_core.eval.config import load_eval_config
     from causeway_core.tasks import load_task_library as tasks
@@ -537,6 +569,9 @@ def build_report(results: str | Path, out_dir: str | Path, command: str = "", al
     targets = per_target_rows(records, library, scratch)
     if targets:
         md.append("\n" + per_target_markdown(targets))
+    envelope = envelope_rows(records)
+    if envelope:
+        md.append("\n" + envelope_markdown(envelope))
     figs = []
     handoffs = handoff_groups(records)
     if handoffs:

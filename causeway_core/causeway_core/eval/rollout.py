@@ -23,7 +23,13 @@ Protocol decisions (fixed for all pairs, heads and timings):
 
 Control loop per 10 Hz step (as the ROS node does): ``controller.observe(obs)``; every
 ``n_action_steps`` actions (and at once after the switch) ``controller.plan(obs)``; each action →
-``controller.joint_target`` (IK from the measured joints) → ``SimWorld.step_joints``. Images are
+``controller.joint_target`` (IK from the measured joints) → the safety envelope of safety.yaml
+(``SafetyEnvelope.check_target`` against the measured joints, the node's gate: a rejected command
+becomes a hold at the measured joints with the gripper left at its last command, a too-fast one
+is rate-limited) → ``SimWorld.step_joints``. One envelope runs through a trial (across the
+switch: the arm's velocity carries over); a reference method that moves the arm by itself
+(placement, the servo) leaves it at rest. Each trial records ``envelope_holds`` (cause → count)
+and ``rate_limited``. Images are
 rendered only on plan steps (the only place they are read), unless ``render.image_age_steps`` of
 eval.yaml asks for images older than the joint state (:class:`CameraLag`).
 
@@ -109,16 +115,28 @@ class CameraLag:
         return wobs
 
 
+def safety_envelope(ctx):
+    """safety.yaml's envelope on the sim robot's kinematics, as the policy node builds it."""
+    from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
+
+    kin = ctx.kinematics
+    return SafetyEnvelope(SafetyConfig.load(), kin.lower, kin.upper, kin.fk, RejectionLog())
+
+
 class Driver:
-    """One controller driving the sim world at 10 Hz (observe / plan / joint_target).
+    """One controller driving the sim world at 10 Hz (observe / plan / joint_target / envelope).
 
     ``camera``: the :class:`CameraLag` to observe through (default: a new one at eval.yaml's
-    ``render.image_age_steps``); pass the previous driver's to keep its image history."""
+    ``render.image_age_steps``); pass the previous driver's to keep its image history.
+    ``envelope``: the :class:`~causeway_core.safety.SafetyEnvelope` every command passes (default:
+    a new one, :func:`safety_envelope`); pass the previous driver's to carry its motion state."""
 
-    def __init__(self, ctx, controller, camera: CameraLag | None = None):
+    def __init__(self, ctx, controller, camera: CameraLag | None = None, envelope=None):
         self.ctx = ctx
         self.world = ctx.world
         self.camera = camera or CameraLag(ctx.world, ctx.config.render.image_age_steps)
+        self.envelope = envelope or safety_envelope(ctx)
+        self.gripper_command: float | None = None  # the last closure sent (a hold leaves it)
         self.controller = controller
         self.n = controller.config.n_action_steps
         self.chunk: np.ndarray | None = None
@@ -165,8 +183,19 @@ class Driver:
         q, g, ok = self.controller.joint_target(ro.joint_positions, action)
         if not ok:
             self.stats["ik_not_converged"] += 1
+        verdict = self.envelope.check_target(ro.joint_positions, q, world.dt, ok)
+        if verdict.accepted:
+            q = verdict.command
+            self.gripper_command = g
+        else:  # the node's hold: stop at the measured joints, the gripper not commanded
+            q = ro.joint_positions
+            g = self.gripper_command if self.gripper_command is not None else ro.gripper_closure
         self.last_action, self.last_obs = action, ro
         return world.step_joints(q, g, render=False), decision
+
+    def envelope_record(self) -> dict[str, Any]:
+        """What the envelope did over the trial: holds by cause, commands rate-limited."""
+        return {"envelope_holds": dict(self.envelope.log.counts), "rate_limited": int(self.envelope.log.rate_limited)}
 
     def hand_over(self, other) -> None:
         """Give ``other`` (a fresh controller) this controller's last observation and action."""
@@ -297,7 +326,7 @@ def run_scratch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         success = world.success(spec.target)
     return {"success": bool(success), "steps": steps, "reached": reach.reached_step is not None,
             "reach_step": reach.reached_step, **grasp.summary(), **_plan_stats(driver.stats, driver.write_norms),
-            **_provenance(ctx, t0)}
+            **driver.envelope_record(), **_provenance(ctx, t0)}
 
 
 def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
@@ -360,9 +389,13 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         controller.observe(robot_observation(wobs))
         controller.joint_target(world.arm_q(), np.r_[np.zeros(6), last_cmd])
 
-    # B's driver goes on with A's image history, unless placement teleported the arm (no step passed)
+    # B's driver goes on with A's image history, unless placement teleported the arm (no step passed),
+    # and with A's envelope: at rest after a reference moved the arm by itself
     camera = None if spec.method == "placement" else driver_a.camera
-    driver_b = Driver(ctx, controller, camera=camera)
+    if reference:
+        driver_a.envelope.reset_motion()
+    driver_b = Driver(ctx, controller, camera=camera, envelope=driver_a.envelope)
+    driver_b.gripper_command = last_cmd if reference else driver_a.gripper_command
 
     def on_decision(decision) -> None:  # the state the write hands to the policy (eval.handoff)
         if decision.phase.value == "handoff":
@@ -392,6 +425,7 @@ def run_switch_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
         "phase_trace": phase_trace(driver_b.phases),
         "handoff_step": handoff_step,
         **_plan_stats(stats, driver_b.write_norms),
+        **driver_b.envelope_record(),
         **records,
         "reference": reference,
         **summary,
@@ -424,5 +458,5 @@ def run_trial(spec: TrialSpec, ctx) -> dict[str, Any]:
     return {**result, "n_action_steps": ctx.n_action_steps}
 
 
-__all__ = ["CameraLag", "Driver", "ReachMonitor", "object_positions", "phase_trace", "robot_observation",
+__all__ = ["CameraLag", "Driver", "ReachMonitor", "safety_envelope", "object_positions", "phase_trace", "robot_observation",
            "run_scratch_trial", "run_switch_trial", "run_trial", "seed_everything", "start_bare"]

@@ -69,3 +69,16 @@ def test_per_target_table_sets_placement_against_rho_b(tmp_path):
                  {"success": k < 3, "reached": True, **prov})
     md = build_report(tmp_path / "r.jsonl", tmp_path).read_text()
     assert "| flow | button | placement | 3/4 | – | – | 3/4 | 100.0 [51, 100] (n=4) | 0.75 / – |" in md
+
+
+def test_the_envelope_section_counts_holds_and_rate_limits_and_names_older_records(tmp_path):
+    f = ResultsFile(tmp_path / "r.jsonl")
+    base = {"success": False, "reached": False, "bundle_digest": "b1", "code_digest": "c0de",
+            "target_rule": ["visited-medoid-v2"]}
+    f.append(TrialSpec("switch", "flow", "causeway", "plate", "button", "30", 0, 0),
+             {**base, "envelope_holds": {"tcp_step": 2, "ik_failed": 1}, "rate_limited": 4})
+    f.append(TrialSpec("switch", "flow", "causeway", "plate", "button", "30", 1, 0),
+             {**base, "envelope_holds": {}, "rate_limited": 0})
+    f.append(TrialSpec("switch", "flow", "causeway", "plate", "button", "30", 2, 0), base)  # an older harness
+    md = build_report(tmp_path / "r.jsonl", tmp_path).read_text()
+    assert "| switch | causeway | 3 | 1 | ik_failed 1, tcp_step 2 | 4 | 1 |" in md

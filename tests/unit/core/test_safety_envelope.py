@@ -1,8 +1,10 @@
 """The safety envelope (causeway_core.safety), property by property: whatever it accepts obeys every
-limit; whatever it rejects is replaced by a hold at the measured joints and counted under its cause;
-each rejection cause fires on its own violation; targets inside the margin band are clamped to it;
-an IK target that did not converge is never sent; acceleration is checked against the last accepted
-command (zero after a hold)."""
+limit and goes where the command went (rate-limited along its own direction at most); whatever it
+rejects is replaced by a hold at the measured joints and counted under its cause; each rejection
+cause fires on its own violation; targets inside the margin band are clamped to it; an IK target
+that did not converge is never sent; acceleration is limited against the last accepted command
+(zero after a hold); a policy that keeps asking for more than the velocity limit is slowed, never
+frozen."""
 
 from __future__ import annotations
 
@@ -66,6 +68,11 @@ def test_accepted_commands_obey_every_limit_and_rejected_ones_hold(offset, step,
         assert (np.abs((q - q_now) / dt - v_prev) / dt).max() <= cfg.max_joint_acceleration_rad_s2 + 1e-6
         assert cfg.workspace.contains(fk(q)[0])
         assert np.linalg.norm(fk(q)[0] - fk(q_now)[0]) <= cfg.max_tcp_step_m + 1e-12
+        # where the command went, at most slowed: the same direction, every joint by one factor
+        asked = np.clip(q_now + step, env.lower, env.upper) - q_now
+        assert 0.0 <= verdict.scale <= 1.0
+        np.testing.assert_allclose(q - q_now, verdict.scale * asked, atol=1e-12)
+        assert env.log.rate_limited == int(verdict.scale < 1.0)
     else:
         np.testing.assert_array_equal(verdict.command, q_now)
         assert verdict.cause in CAUSES and env.log.counts[verdict.cause] == 1
@@ -123,18 +130,23 @@ def test_joint_step(j, step, sign):
 
 
 @SETTINGS
-@given(j=st.integers(0, 5), speed=st.floats(1.01, 1.49), sign=st.sampled_from([-1, 1]))
-def test_joint_velocity(j, speed, sign):
+@given(j=st.integers(0, 5), speed=st.floats(1.01, 1.49), sign=st.sampled_from([-1, 1]),
+       others=st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6))
+def test_a_too_fast_command_is_slowed_along_its_direction(j, speed, sign, others):
     env = envelope(max_joint_acceleration_rad_s2=1e6)
-    cmd = MID.copy()
-    cmd[j] += sign * speed * 0.1  # within the 0.15 rad step, above 1 rad/s over 0.1 s
-    v = env.check(MID, cmd, 0.1)
-    assert (v.accepted, v.cause) == (False, "joint_velocity")
+    step = np.array(others) * 0.1
+    step[j] = sign * speed * 0.1  # within the 0.15 rad step, above 1 rad/s over 0.1 s; the fastest joint
+    v = env.check(MID, MID + step, 0.1)
+    assert v.accepted and v.cause is None, v
+    assert v.scale == pytest.approx(1.0 / speed)
+    np.testing.assert_allclose(v.command - MID, step / speed, atol=1e-12)  # every joint by the same factor
+    assert abs(v.command[j] - MID[j]) / 0.1 == pytest.approx(1.0)  # at the limit, not below it
+    assert env.log.rate_limited == 1 and sum(env.log.counts.values()) == 0
 
 
 @settings(SETTINGS, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # assume() keeps ~1 in 3
 @given(j=st.integers(0, 5), v_prev=st.floats(-1.0, 1.0), dv=st.floats(1.01, 2.0), sign=st.sampled_from([-1, 1]))
-def test_joint_acceleration_against_the_previous_velocity(j, v_prev, dv, sign):
+def test_a_velocity_change_above_the_acceleration_limit_is_slowed_to_it(j, v_prev, dv, sign):
     env = envelope()
     v_cmd = v_prev + sign * dv  # a change of > 10 rad/s^2 x 0.1 s
     assume(abs(v_cmd) <= 0.99)  # within the velocity limit: acceleration is the only violation
@@ -143,24 +155,48 @@ def test_joint_acceleration_against_the_previous_velocity(j, v_prev, dv, sign):
     cmd = MID.copy()
     cmd[j] += v_cmd * 0.1
     v = env.check(MID, cmd, 0.1, v_previous=prev)
-    assert (v.accepted, v.cause) == (False, "joint_acceleration"), v
-    ok = MID.copy()
-    ok[j] += (v_prev + sign * 0.99) * 0.1 if abs(v_prev + sign * 0.99) <= 1.0 else v_prev * 0.1
-    assert env.check(MID, ok, 0.1, v_previous=prev).accepted
+    assert v.accepted and v.scale < 1.0, v
+    v_sent = (v.command[j] - MID[j]) / 0.1
+    assert abs(v_sent - v_prev) / 0.1 == pytest.approx(10.0)  # the change is the limit's
+    assert np.sign(v_sent - v_prev) == sign  # toward what was asked
 
 
-def test_acceleration_is_checked_against_the_last_accepted_command_and_a_hold_resets_it():
+def test_a_stop_the_acceleration_limit_cannot_make_in_one_step_is_rejected():
+    env = envelope()
+    prev = np.r_[0.9, 0, 0, 0, 0, 0]  # 0.9 rad/s; at 0.05 s the limit allows a change of 0.5 rad/s
+    v = env.check(MID, MID + np.r_[0, 0.01, 0, 0, 0, 0], 0.05, v_previous=prev)  # joint1 would stop dead
+    assert (v.accepted, v.cause) == (False, "joint_acceleration")
+    np.testing.assert_array_equal(v.command, MID)
+    ok = env.check(MID, MID + np.r_[0.9 * 0.05, 0, 0, 0, 0, 0], 0.05, v_previous=prev)  # keeps going: fine
+    assert ok.accepted and ok.scale == 1.0
+
+
+def test_acceleration_is_limited_against_the_last_accepted_command_and_a_hold_resets_it():
     env = envelope()
     cmd = MID + np.r_[0.08, 0, 0, 0, 0, 0]  # 0.8 rad/s from rest: 8 rad/s^2
-    assert env.check(MID, cmd, 0.1).accepted
+    assert env.check(MID, cmd, 0.1).scale == 1.0
     back = cmd - np.r_[0.08, 0, 0, 0, 0, 0]  # -0.8 rad/s right after +0.8: 16 rad/s^2
     v = env.check(cmd, back, 0.1)
-    assert (v.accepted, v.cause) == (False, "joint_acceleration")
-    assert env.check(cmd, back, 0.1).accepted  # the rejection was a hold: from rest, 8 rad/s^2
+    assert v.accepted and v.scale == pytest.approx(0.25)  # -0.2 rad/s: a change of 10 rad/s^2
     env2 = envelope()
-    assert env2.check(MID, cmd, 0.1).accepted
+    assert env2.check(MID, cmd, 0.1).scale == 1.0
     env2.reset_motion()  # a hold elsewhere (stale inputs, ~/stop)
-    assert env2.check(cmd, back, 0.1).accepted
+    assert env2.check(cmd, back, 0.1).scale == 1.0  # from rest: 8 rad/s^2
+
+
+def test_a_policy_that_keeps_asking_too_fast_is_slowed_not_frozen():
+    """The deadlock a rejecting envelope makes: the committed parallel head asks joint6 for 1.14 rad/s
+    on corn (limit 1.0); rejected, the arm holds, and from rest the same command is asked again. Slowed,
+    the arm follows at the limits and arrives."""
+    env = envelope(workspace=WorkspaceBox((-1e3, 1e3), (-1e3, 1e3), (-1e3, 1e3)), max_tcp_step_m=10.0)
+    goal = MID + np.r_[0, 0, 0, 0, 0, 1.0]
+    q = MID.copy()
+    for _ in range(30):
+        v = env.check(q, q + np.clip(goal - q, -0.114, 0.114), 0.1)  # 1.14 rad/s while far
+        assert v.accepted, v
+        q = v.command  # the arm tracks the accepted command
+    np.testing.assert_allclose(q, goal, atol=1e-9)
+    assert env.log.rate_limited >= 9 and sum(env.log.counts.values()) == 0
 
 
 @SETTINGS
@@ -200,7 +236,7 @@ def test_a_non_converged_ik_target_is_never_sent(step):
 
 
 def test_every_cause_of_the_envelope_is_a_known_cause():
-    for cause in ("non_finite", "joint_limit", "joint_step", "joint_velocity", "joint_acceleration", "workspace",
+    for cause in ("non_finite", "joint_limit", "joint_step", "joint_acceleration", "workspace",
                   "tcp_step", "ik_failed", "driver_fault"):
         assert cause in CAUSES
 

@@ -210,3 +210,59 @@ def test_switch_trials_record_the_state_they_hand_to_the_policy(base_ctx):
     end = run_trial(TrialSpec("switch", "test", "bare", "plate", "button", "30", 0, 0), ctx)["handoff_state"]
     assert end["at"] == "end" and end["step"] == 6 and end["steps_left"] == 0
     assert end["position_error_mm"] > 30.0  # the still arm never got near T*
+
+
+class LeapPolicy:
+    """Asks the hand to dive 0.3 m in one step (the envelope allows 0.04 m of TCP per command) and
+    the gripper to close."""
+
+    def decode(self, obs, instruction, delta=None):
+        import torch
+
+        return torch.tensor([[0.0, 0.0, -0.3, 0.0, 0.0, 0.0, 1.0]] * 16)
+
+
+class SpinPolicy:
+    """Asks joint 6 alone (a rotation about the tool axis) for ``rate`` rad/s, gripper open."""
+
+    def __init__(self, rate: float, dt: float):
+        self.step = rate * dt
+
+    def decode(self, obs, instruction, delta=None):
+        import torch
+
+        return torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0, self.step, 0.0]] * 16)
+
+
+def test_the_envelope_holds_what_it_rejects_and_slows_what_is_too_fast(base_ctx):
+    """The harness's commands pass safety.yaml's envelope as the node's do. A 0.3 m dive per step
+    is held at the measured joints every step (the hand stays, the gripper is not commanded) and
+    counted by cause; a spin asked at 1.3 rad/s (limit 1.0) is sent at the limit, not frozen; the
+    demonstrated motion passes untouched."""
+    from causeway_core.eval.rollout import run_trial
+    from causeway_core.eval.trials import TrialSpec
+    from causeway_core.safety import SafetyConfig
+
+    world = base_ctx.world
+    world.reset("button", 0, 0, render=False)
+    p_start = world.ee_pose()[0]
+    res = run_trial(TrialSpec("scratch", "test", "bare", None, "button", "scratch", 0, 0),
+                    _ctx(base_ctx, LeapPolicy(), target_horizon=20))
+    assert not res["success"] and res["steps"] == 20
+    assert sum(res["envelope_holds"].values()) == 20, res["envelope_holds"]
+    assert set(res["envelope_holds"]) <= {"joint_step", "tcp_step", "workspace", "ik_failed"}
+    assert np.linalg.norm(world.ee_pose()[0] - p_start) < 0.002
+    assert world.gripper_closure() < 0.05
+
+    v_max = SafetyConfig.load().max_joint_velocity_rad_s
+    q0 = world.arm_q()
+    spin = run_trial(TrialSpec("scratch", "test", "bare", None, "button", "scratch", 0, 0),
+                     _ctx(base_ctx, SpinPolicy(1.3 * v_max, world.dt), target_horizon=10))
+    assert spin["envelope_holds"] == {} and spin["rate_limited"] >= 9, spin
+    turned = abs(world.arm_q()[5] - q0[5])
+    # moving (the servo tracks a step behind the measured joints the limit is applied to), never past the limit
+    assert 0.6 * 10 * v_max * world.dt < turned <= 10 * v_max * world.dt + 1e-6
+
+    expert = run_trial(TrialSpec("scratch", "test", "bare", None, "plate", "scratch", 0, 0),
+                       _ctx(base_ctx, ExpertPolicy(world, base_ctx.library), target_horizon=250))
+    assert expert["success"] and expert["envelope_holds"] == {} and expert["rate_limited"] == 0, expert

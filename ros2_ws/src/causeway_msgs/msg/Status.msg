@@ -34,5 +34,6 @@ uint32 skipped_actions      # actions of the chunk in use skipped at its swap-in
 # Safety envelope: rejections since start, one entry per cause.
 string[] rejection_causes
 uint32[] rejection_counts
+uint32 rate_limited_commands  # commands sent slowed along their direction to the velocity/acceleration limits
 
 string message              # human-readable note on the last event
