@@ -15,7 +15,9 @@ where the arm goes:
   both limits) and counted (``RejectionLog.rate_limited``). Rejecting it instead would deadlock: the
   hold stops the arm, the next command asks the same speed again from rest, and the arm never
   moves (the acceleration bound caps a step from rest at a·dt², the velocity bound at v·dt).
-  A step beyond ``max_joint_step_rad`` (a jump no 10 Hz plan makes) is still rejected.
+  A step beyond ``max_joint_step_rad`` (0.15 rad: 1.5× the velocity-limited step at 10 Hz) is
+  still rejected — too large to slow down silently (a glitch, an IK branch flip); note that the
+  write's roll channel does ask joint 6 for 0.15–0.16 rad steps at times (held, counted).
 
 The acceleration limit compares the command's joint velocity ((q_command − q_measured) / dt) with
 the previous accepted command's, or with a velocity the caller passes; after a rejection or
