@@ -50,6 +50,7 @@ class EvalContext:
     provenance: dict = dataclasses.field(default_factory=dict)  # bundle_digest, code_digest, target_rule
     notes: tuple[str, ...] = ()
     tag_objects: Any = None  # eval.objects.TagObjects when spec.objects == "tags"
+    safety: Any = None  # causeway_core.safety.SafetyConfig (safety.yaml), read once per context
 
     @property
     def config(self) -> EvalConfig:
@@ -103,6 +104,7 @@ def build_context(spec: ContextSpec) -> EvalContext:
     from causeway_core.config import load_basin_config, load_schedule_config
     from causeway_core.eval.demos import is_dev_bundle
     from causeway_core.eval.handoff import state_normaliser
+    from causeway_core.safety import SafetyConfig
     from causeway_core.tasks import load_task_library
     from sim_bridge.world import SimWorld
 
@@ -123,7 +125,8 @@ def build_context(spec: ContextSpec) -> EvalContext:
                                    "target_rule": sorted({t.rule for e in bundle.reentry.values()
                                                           for t in e.targets.targets.values()}),
                                    **({} if spec.objects == "ground_truth" else {"objects": spec.objects})},
-                       notes=tuple(notes), tag_objects=_object_source(spec.objects, world))
+                       notes=tuple(notes), tag_objects=_object_source(spec.objects, world),
+                       safety=SafetyConfig.load())
 
 
 def _object_source(objects: str, world):

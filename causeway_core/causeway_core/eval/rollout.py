@@ -116,11 +116,13 @@ class CameraLag:
 
 
 def safety_envelope(ctx):
-    """safety.yaml's envelope on the sim robot's kinematics, as the policy node builds it."""
+    """safety.yaml's envelope on the sim robot's kinematics, as the policy node builds it (the
+    context's config; read here for a context built without one)."""
     from causeway_core.safety import RejectionLog, SafetyConfig, SafetyEnvelope
 
     kin = ctx.kinematics
-    return SafetyEnvelope(SafetyConfig.load(), kin.lower, kin.upper, kin.fk, RejectionLog())
+    config = ctx.safety if ctx.safety is not None else SafetyConfig.load()
+    return SafetyEnvelope(config, kin.lower, kin.upper, kin.fk, RejectionLog())
 
 
 class Driver:
